@@ -1,0 +1,3 @@
+from demcal.cli import main
+
+main()

@@ -1,0 +1,55 @@
+"""The ``demcal`` command: a thin typer layer over the library.
+
+Each area registers its verbs from its own module (``register(app)``), so the
+areas stay independent. A user mistake raises :class:`demcal.errors.InputError`;
+:func:`main` turns it into one line on stderr and exit code 2.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import typer
+
+from demcal.errors import InputError
+
+app = typer.Typer(
+    name="demcal",
+    help="Calibrate DEM parameters of cohesive bulk materials from angle-of-repose tests.",
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+    add_completion=False,
+)
+
+
+@app.callback()
+def _root(
+    version: bool = typer.Option(False, "--version", help="Print the version and exit.", is_eager=True),
+) -> None:
+    if version:
+        from demcal import __version__
+
+        typer.echo(__version__)
+        raise typer.Exit()
+
+
+def _register_all() -> None:
+    from demcal.cli import aor, calibrate, demo, doe, moisture, repose, simulate
+
+    for module in (aor, doe, moisture, simulate, repose, calibrate, demo):
+        module.register(app)
+
+
+_register_all()
+
+
+def main() -> None:
+    """Entry point of the console script."""
+    try:
+        app()
+    except InputError as exc:
+        typer.echo(f"error: {exc}", err=True)
+        sys.exit(2)
+    except (FileNotFoundError, IsADirectoryError, PermissionError) as exc:
+        typer.echo(f"error: {exc.strerror or exc}: {exc.filename}", err=True)
+        sys.exit(2)
