@@ -47,6 +47,9 @@ class Factor:
         Unit label for tables and plots (e.g. ``"J/m^2"``, ``"-"``).
     center : float, optional
         Middle level; defaults to ``(low + high) / 2``.
+    key : str, optional
+        The config key this factor sets in a run (e.g. ``"particle_particle.static_friction"``
+        of a repose config), for the calibration campaign; not used by the analysis.
     """
 
     name: str
@@ -54,6 +57,7 @@ class Factor:
     high: float
     unit: str = "-"
     center: float | None = None
+    key: str | None = None
 
     def __post_init__(self) -> None:
         if not NAME_PATTERN.match(self.name):
@@ -95,6 +99,8 @@ class Factor:
         d = {"name": self.name, "unit": self.unit, "low": self.low, "high": self.high}
         if self.center is not None:
             d["center"] = self.center
+        if self.key is not None:
+            d["key"] = self.key
         return d
 
 
@@ -132,6 +138,7 @@ class FactorSpec(StrictModel):
     high: float
     unit: str = "-"
     center: float | None = None
+    key: str | None = None
     description: str = ""
 
     @field_validator("name")
@@ -154,7 +161,8 @@ class DesignSpec(StrictModel):
     """Optional ``[design]`` table: defaults for ``demcal doe design``."""
 
     pb_runs: int | None = Field(default=None, ge=4)
-    center_points: int | None = Field(default=None, ge=0)
+    center_points: int | None = Field(default=None, ge=0)      # Box-Behnken
+    pb_center_points: int = Field(default=0, ge=0)
     replicates: int = Field(default=1, ge=1)
     randomize: bool = False
     seed: int = 0
@@ -173,7 +181,8 @@ def load_factors(path: str | Path) -> tuple[list[Factor], DesignSpec]:
     """
     spec = load_toml(path, FactorsFile)
     factors = check_factors(
-        Factor(name=s.name, low=s.low, high=s.high, unit=s.unit, center=s.center) for s in spec.factors
+        Factor(name=s.name, low=s.low, high=s.high, unit=s.unit, center=s.center, key=s.key)
+        for s in spec.factors
     )
     return factors, spec.design
 
@@ -183,7 +192,7 @@ def factors_from_dicts(items: Sequence[dict]) -> list[Factor]:
     try:
         return check_factors(
             Factor(name=str(d["name"]), low=float(d["low"]), high=float(d["high"]),
-                   unit=str(d.get("unit", "-")), center=d.get("center"))
+                   unit=str(d.get("unit", "-")), center=d.get("center"), key=d.get("key"))
             for d in items
         )
     except (KeyError, TypeError, ValueError) as exc:
