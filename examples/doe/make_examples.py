@@ -8,12 +8,15 @@ quadratic (Luo et al. 2018, eq. 8, actual units)
 
 (A = particle-particle static friction, B = rolling friction, C = surface energy, J/m²)
 plus small effects of the other factors and Gaussian noise standing in for the packing
-seed. Run:  python examples/doe/make_examples.py
+seed. examples/moisture.csv is synthetic too: AoR = 31.1·exp(0.528·Cm) + noise (wet
+basis, fraction), a trend like the study's Fig. 6 (its eq. 10 did not survive).
+Run:  python examples/doe/make_examples.py
 """
 
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
 from demcal.doe import box_behnken, load_factors, plackett_burman
 
@@ -43,6 +46,11 @@ def main() -> None:
     aor = paper_model(bbd.pp_static_friction, bbd.pp_rolling_friction, bbd.surface_energy)
     bbd["aor_deg"] = np.round(aor + rng.normal(0.0, 0.3, len(bbd)), 2)
     bbd.to_csv(HERE / "bbd_results.csv", index=False, float_format="%.10g")
+
+    cm = np.repeat(np.round(np.linspace(0.15, 0.60, 8), 3), 3)
+    moist = pd.DataFrame({"moisture": cm,
+                          "aor_deg": np.round(31.1 * np.exp(0.528 * cm) + rng.normal(0.0, 0.4, cm.size), 2)})
+    moist.to_csv(HERE.parent / "moisture.csv", index=False)
 
 
 if __name__ == "__main__":

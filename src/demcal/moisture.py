@@ -277,3 +277,104 @@ def read_moisture_table(path: str | Path, *, moisture: str | None = None,
             raise InputError(f"{path}: column {c!r}: empty cell in data row {i + 1}")
         vals.append(conv.to_numpy(float))
     return vals[0], vals[1], str(mc), str(ac)
+
+
+FIT_KIND = "demcal.moisture_fit"
+
+
+def analysis_to_json(analysis: MoistureAnalysis) -> dict:
+    """A saveable form of a moisture analysis (with covariances, for prediction intervals)."""
+    d = analysis.to_dict()
+    d["kind"] = FIT_KIND
+    for name, fit in analysis.fits.items():
+        d["fits"][name].update({"covariance": fit.covariance.tolist(), "s2": fit.s2, "df_resid": fit.df_resid})
+    return d
+
+
+def analysis_from_json(d: dict, source: str = "moisture fit") -> MoistureAnalysis:
+    """Inverse of :func:`analysis_to_json`."""
+    if not isinstance(d, dict) or d.get("kind") != FIT_KIND:
+        raise InputError(f"{source}: not a demcal moisture fit (kind != {FIT_KIND!r})")
+    try:
+        fits = {}
+        for name, f in d["fits"].items():
+            if name not in MODELS:
+                raise InputError(f"{source}: unknown model {name!r}")
+            fits[name] = MoistureFit(
+                model=name, params={k: float(v) for k, v in f["params"].items()},
+                std_errors={k: float(v) for k, v in f["std_errors"].items()},
+                covariance=np.asarray(f["covariance"], dtype=float), r_squared=float(f["r_squared"]),
+                rmse=float(f["rmse"]), aic=float(f["aic"]), n=int(f["n"]), df_resid=int(f["df_resid"]),
+                s2=float(f["s2"]), moisture_range=tuple(f["moisture_range"]), basis=str(f["basis"]))
+        return MoistureAnalysis(fits=fits, best=str(d["best"]), basis=str(d["basis"]), notes=list(d.get("notes", [])))
+    except (KeyError, TypeError, ValueError) as exc:
+        if isinstance(exc, InputError):
+            raise
+        raise InputError(f"{source}: malformed moisture fit ({exc})") from None
+
+
+@dataclass
+class AoRPrediction:
+    """AoR predicted at one moisture content, with its interval."""
+
+    moisture: float
+    model: str
+    aor_deg: float
+    lower_deg: float
+    upper_deg: float
+    level: float
+    extrapolated: bool
+
+    def to_dict(self) -> dict:
+        return {"moisture": self.moisture, "model": self.model, "aor_deg": self.aor_deg,
+                "interval": [self.lower_deg, self.upper_deg], "level": self.level,
+                "extrapolated": self.extrapolated}
+
+
+def predict_aor(analysis: MoistureAnalysis | MoistureFit, moisture: float, *, model: str | None = None,
+                level: float = 0.95) -> AoRPrediction:
+    """Predict the AoR at ``moisture`` with a ``level`` prediction interval.
+
+    ``model`` picks one of the fitted models; default the AIC choice. ``extrapolated`` is set
+    when ``moisture`` is outside the fitted data's range.
+    """
+    if isinstance(analysis, MoistureFit):
+        fit = analysis
+    else:
+        name = analysis.best if model in (None, "auto") else model
+        if name not in analysis.fits:
+            raise InputError(f"model {name!r} was not fitted (fitted: {', '.join(analysis.fits)})")
+        fit = analysis.fits[name]
+    try:
+        x = float(moisture)
+    except (TypeError, ValueError):
+        raise InputError(f"moisture must be a number, got {moisture!r}") from None
+    if not math.isfinite(x):
+        raise InputError("moisture must be finite")
+    lo, hi = fit.interval(x, level)
+    lo_r, hi_r = fit.moisture_range
+    return AoRPrediction(moisture=x, model=fit.model, aor_deg=float(fit.predict(x)), lower_deg=float(lo[0]),
+                         upper_deg=float(hi[0]), level=level, extrapolated=not lo_r <= x <= hi_r)
+
+
+def plot_moisture_fit(analysis: MoistureAnalysis, cm, aor, path: str | Path, *, level: float = 0.95) -> Path:
+    """Data, every fitted curve, and the chosen model's prediction band (PNG)."""
+    from matplotlib.figure import Figure
+
+    x, y = _check_xy(cm, aor)
+    grid = np.linspace(x.min(), x.max(), 200)
+    fig = Figure(figsize=(6.5, 4.5), layout="constrained")
+    ax = fig.add_subplot()
+    ax.plot(x, y, "ko", ms=4, label="data")
+    for name, fit in analysis.fits.items():
+        ax.plot(grid, fit.predict(grid), lw=1.8 if name == analysis.best else 1.0,
+                label=f"{fit.equation()} (R² {fit.r_squared:.3f}, AIC {fit.aic:.1f})")
+    lo, hi = analysis.best_fit.interval(grid, level)
+    ax.fill_between(grid, lo, hi, alpha=0.15, label=f"{level:.0%} prediction band ({analysis.best})")
+    ax.set_xlabel(f"moisture content ({analysis.basis} basis)")
+    ax.set_ylabel("angle of repose (°)")
+    ax.legend(fontsize=7)
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(p, dpi=120)
+    return p

@@ -107,7 +107,7 @@ def contour_plots(model: ResponseModel, path: str | Path, *, pairs: Sequence[tup
         ax.contour(A, B, Z, levels=levels, colors="k", linewidths=0.4)
         fig.colorbar(cs, ax=ax, label=model.response)
         if points is not None and fs[i].name in points and fs[j].name in points:
-            ax.plot(points[fs[i].name], points[fs[j].name], "w.", ms=5)
+            ax.plot(points[fs[i].name], points[fs[j].name], "w.", ms=5, clip_on=False)  # projected
         ax.set_xlabel(_label(fs[i]))
         ax.set_ylabel(_label(fs[j]))
     for ax in axes[len(pr):]:
