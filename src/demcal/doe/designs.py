@@ -108,8 +108,10 @@ def _finish(coded: np.ndarray, point_type: np.ndarray, factors: list[Factor], *,
         "seed": _seeds(n, rng),
     }
     for j, f in enumerate(factors):
-        actual = np.where(coded[:, j] == 0.0, f.middle_level, f.to_actual(coded[:, j]))
-        data[f.name] = actual
+        # exact levels (no rounding from the linear map) for the -1 / 0 / +1 of a design
+        cj = coded[:, j]
+        data[f.name] = np.select([cj == -1.0, cj == 0.0, cj == 1.0], [f.low, f.middle_level, f.high],
+                                 f.to_actual(cj))
     if dummies is not None:
         dummies = np.tile(dummies, (replicates, 1))
         for j in range(dummies.shape[1]):

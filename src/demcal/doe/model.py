@@ -82,10 +82,10 @@ def term_kind(exps: Exponents) -> str:
 def model_matrix(x: np.ndarray, terms: Sequence[Exponents]) -> np.ndarray:
     """Columns ``[1, term_1(x), ...]`` for rows of ``x`` (shape ``(n, k)``)."""
     x = np.atleast_2d(np.asarray(x, dtype=float))
-    cols = [np.ones(x.shape[0])]
-    for e in terms:
-        cols.append(np.prod(x ** np.asarray(e, dtype=float), axis=1))
-    return np.column_stack(cols)
+    if not len(terms):
+        return np.ones((x.shape[0], 1))
+    e = np.asarray(terms, dtype=float)                      # (p, k)
+    return np.column_stack([np.ones(x.shape[0]), np.prod(x[:, None, :] ** e[None], axis=2)])
 
 
 def coded_to_actual(coded: Mapping[Exponents, float], factors: Sequence[Factor]) -> dict[Exponents, float]:

@@ -267,8 +267,8 @@ def optimize(models: ResponseModel | Sequence[ResponseModel], targets, *, n_star
     # reachable range of each response over the (free part of the) box
     reachable: dict[str, tuple[float, float]] = {}
     for g in goals:
-        lo = min(minimize(lambda z: pred(g, z), s0, bounds=bounds, method="L-BFGS-B").fun for s0 in starts[:8])
-        hi = -min(minimize(lambda z: -pred(g, z), s0, bounds=bounds, method="L-BFGS-B").fun for s0 in starts[:8])
+        lo = min(minimize(lambda z: pred(g, z), s0, bounds=bounds, method="L-BFGS-B").fun for s0 in starts[:6])
+        hi = -min(minimize(lambda z: -pred(g, z), s0, bounds=bounds, method="L-BFGS-B").fun for s0 in starts[:6])
         grid = [pred(g, s0) for s0 in starts]
         reachable[g.response] = (float(min(lo, *grid)), float(max(hi, *grid)))
 
