@@ -157,8 +157,8 @@ class ScreeningResult:
     effects: dict[str, float]
     coefficients: dict[str, float]        # coded, with Intercept
     std_errors: dict[str, float]          # of the coefficients
-    t_values: dict[str, float]            # standardized effects
-    p_values: dict[str, float]
+    t_values: dict[str, float]            # standardized effects (factors only)
+    p_values: dict[str, float]            # factors only; the curvature's is curvature_p
     contributions: dict[str, float]       # % of the total sum of squares
     ranking: list[str]                    # factors by |t|, largest first
     significant: list[str]                # ranked, p < alpha
@@ -301,8 +301,8 @@ def analyze_screening(df: pd.DataFrame, response: str, factors: Sequence[Factor 
     return ScreeningResult(
         response=response, factors=factors, effects=effects,
         coefficients={nm: coef[nm] for nm in col_names},
-        std_errors={nm: se[nm] for nm in se}, t_values={nm: t[nm] for nm in t},
-        p_values={nm: p[nm] for nm in p}, contributions=contrib, ranking=ranking,
+        std_errors={nm: se[nm] for nm in se}, t_values={nm: t[nm] for nm in names},
+        p_values={nm: p[nm] for nm in names}, contributions=contrib, ranking=ranking,
         significant=significant, alpha=alpha, method=method, df_error=df_err, critical_t=crit,
         pse=pse, curvature_p=curv_p, r_squared=float(ols.rsquared), n_runs=n, model=model, notes=notes)
 
