@@ -293,3 +293,43 @@ def test_factor_inference_refuses_a_response_like_column(bbd_noisy):
         fit_response_surface(df, "aor")
     res = fit_response_surface(df, "aor", ["A", "B", "C"])  # named explicitly: the data's range is the box
     assert [f.low for f in res.model.factors] == [0.2, 0.02, 0.0]
+
+
+# ---------------------------------------------------------------- a published example
+
+# Myers & Montgomery, Response Surface Methodology, 2nd ed. (2002), Example 7.5 (p. 347):
+# viscosity of a resin in a 3-factor Box-Behnken design, as reproduced in ReliaWiki's
+# "Box Behnken RSM" DOE++ reference example. Coded standard order A, B, C, then y.
+MM_RUNS = [(-1, -1, 0, 53), (1, -1, 0, 58), (-1, 1, 0, 59), (1, 1, 0, 56), (-1, 0, -1, 64), (1, 0, -1, 45),
+           (-1, 0, 1, 35), (1, 0, 1, 60), (0, -1, -1, 59), (0, 1, -1, 64), (0, -1, 1, 53), (0, 1, 1, 65),
+           (0, 0, 0, 65), (0, 0, 0, 59), (0, 0, 0, 62)]
+# published partial SS, F and p (rounded as printed)
+MM_ANOVA = {"Model": (882.48, 9.57, 0.0114), "Temp": (8.0, 0.78, 0.4174), "Agitation": (55.12, 5.38, 0.0681),
+            "Rate": (45.13, 4.40, 0.09), "Temp^2": (200.83, 19.59, 0.0069), "Agitation^2": (12.98, 1.27, 0.3115),
+            "Rate^2": (48.52, 4.73, 0.0816), "Temp*Agitation": (16.0, 1.56, 0.2668),
+            "Temp*Rate": (484.0, 47.22, 0.001), "Lack-of-Fit": (33.25, 1.23, 0.4774)}
+# published equation in actual units
+MM_ACTUAL = {"Intercept": -58.875, "Temp": 2.65, "Agitation": -0.65, "Rate": -11.125, "Temp^2": -0.0118,
+             "Agitation^2": 0.3, "Rate^2": -0.145, "Temp*Agitation": -0.032, "Temp*Rate": 0.088,
+             "Agitation*Rate": 0.14}
+
+
+def test_myers_montgomery_example_7_5():
+    fs = [Factor("Temp", 150, 200), Factor("Agitation", 5, 10), Factor("Rate", 15, 25)]
+    runs = np.array(MM_RUNS, dtype=float)
+    df = pd.DataFrame({f.name: f.to_actual(runs[:, j]) for j, f in enumerate(fs)} | {"viscosity": runs[:, 3]})
+    res = fit_response_surface(df, "viscosity", fs)
+    anova = res.anova.set_index("source")
+    for src, (ss, f, p) in MM_ANOVA.items():
+        assert anova.loc[src, "ss"] == pytest.approx(ss, abs=0.006)
+        assert anova.loc[src, "f"] == pytest.approx(f, abs=0.006)
+        assert anova.loc[src, "p"] == pytest.approx(p, abs=0.0006)
+    assert anova.loc["Agitation*Rate", "ss"] == pytest.approx(12.25, abs=1e-9)
+    # printed F = 1.22 for BC is a misprint: 12.25 / 10.25 = 1.195, whose p is the printed 0.3241
+    assert anova.loc["Agitation*Rate", "p"] == pytest.approx(0.3241, abs=0.0001)
+    assert anova.loc["Error", "ss"] == pytest.approx(51.25, abs=0.006)
+    assert anova.loc["Pure Error", "ss"] == pytest.approx(18.0, abs=1e-9)
+    assert anova.loc["Total", "ss"] == pytest.approx(933.73, abs=0.006)
+    assert res.lack_of_fit_p == pytest.approx(0.4774, abs=0.0006)
+    for term, v in MM_ACTUAL.items():  # the printed values are exact decimals
+        assert res.model.coefficients[term] == pytest.approx(v, rel=1e-9)
