@@ -7,6 +7,7 @@ subprocess to check the one-line `error:` message and exit code 2.
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -16,8 +17,10 @@ from typer.testing import CliRunner
 from demcal.cli import app
 from demcal.errors import InputError
 
+EX = Path(__file__).resolve().parents[1] / "examples"
+
 runner = CliRunner()
-FACTORS = "examples/doe/factors.toml"
+FACTORS = str(EX / "doe/factors.toml")
 
 
 def ok(*args):
@@ -58,14 +61,14 @@ def test_design_pb_and_bbd(tmp_path):
 
 
 def test_analyze_screening_and_rsm_json_contract(tmp_path):
-    s = json.loads(ok("doe", "analyze", "screening", "examples/doe/pb_results.csv", "--response", "aor_deg",
+    s = json.loads(ok("doe", "analyze", "screening", str(EX / "doe/pb_results.csv"), "--response", "aor_deg",
                       "--json", "--plots", str(tmp_path)))
     assert set(s["significant"]) == {"pp_static_friction", "pp_rolling_friction", "surface_energy"}
     assert set(s["effects"]) == set(s["p_values"]) and len(s["effects"]) == 10
     assert (tmp_path / "pareto.png").stat().st_size > 1000
     assert (tmp_path / "main_effects.png").stat().st_size > 1000
     model = tmp_path / "m.json"
-    r = json.loads(ok("doe", "analyze", "rsm", "examples/doe/bbd_results.csv", "--response", "aor_deg",
+    r = json.loads(ok("doe", "analyze", "rsm", str(EX / "doe/bbd_results.csv"), "--response", "aor_deg",
                       "--save-model", str(model), "--json", "--plots", str(tmp_path)))
     for k in ("coefficients", "r_squared", "adj_r_squared", "pred_r_squared", "lack_of_fit_p", "anova"):
         assert k in r
@@ -74,7 +77,7 @@ def test_analyze_screening_and_rsm_json_contract(tmp_path):
     assert [a["source"] for a in r["anova"]][:2] == ["Model", "Linear"]
     for png in ("contours.png", "surfaces.png", "residuals.png"):
         assert (tmp_path / png).stat().st_size > 1000
-    text = ok("doe", "analyze", "rsm", "examples/doe/bbd_results.csv", "--response", "aor_deg", "--reduce")
+    text = ok("doe", "analyze", "rsm", str(EX / "doe/bbd_results.csv"), "--response", "aor_deg", "--reduce")
     assert "Analysis of variance" in text and "Lack-of-Fit" in text
 
     o = json.loads(ok("doe", "optimize", str(model), "--target", "43.05", "--json", "--solutions", "3"))
@@ -90,7 +93,7 @@ def test_analyze_screening_and_rsm_json_contract(tmp_path):
 
 def test_optimize_unreachable_target_warns(tmp_path):
     model = tmp_path / "m.json"
-    ok("doe", "analyze", "rsm", "examples/doe/bbd_results.csv", "--response", "aor_deg", "--save-model", str(model))
+    ok("doe", "analyze", "rsm", str(EX / "doe/bbd_results.csv"), "--response", "aor_deg", "--save-model", str(model))
     res = subprocess.run([sys.executable, "-m", "demcal", "doe", "optimize", str(model), "--target", "95",
                           "--json", "--no-family", "--starts", "8"], capture_output=True, text=True)
     assert res.returncode == 0
@@ -100,24 +103,24 @@ def test_optimize_unreachable_target_warns(tmp_path):
 
 
 def test_moisture_fit_and_predict_chain(tmp_path):
-    f = json.loads(ok("moisture", "fit", "examples/moisture.csv", "--json", "--plot", str(tmp_path / "m.png")))
+    f = json.loads(ok("moisture", "fit", str(EX / "moisture.csv"), "--json", "--plot", str(tmp_path / "m.png")))
     assert set(f["fits"]) == {"linear", "exponential"} and f["best"] in f["fits"]
     assert (tmp_path / "m.png").stat().st_size > 1000
     saved = tmp_path / "fit.json"
-    ok("moisture", "fit", "examples/moisture.csv", "--save", str(saved))
+    ok("moisture", "fit", str(EX / "moisture.csv"), "--save", str(saved))
     model = tmp_path / "rsm.json"
-    ok("doe", "analyze", "rsm", "examples/doe/bbd_results.csv", "--response", "aor_deg", "--save-model", str(model))
+    ok("doe", "analyze", "rsm", str(EX / "doe/bbd_results.csv"), "--response", "aor_deg", "--save-model", str(model))
     p = json.loads(ok("moisture", "predict", str(saved), "--moisture", "0.45", "--rsm", str(model), "--json",
                       "--solutions", "2"))
     assert p["interval"][0] < p["aor_deg"] < p["interval"][1]
     assert p["solutions"] and all(abs(s["predicted"] - p["aor_deg"]) < 0.01 for s in p["solutions"])
-    p2 = json.loads(ok("moisture", "predict", "examples/moisture.csv", "--moisture", "0.45", "--json"))
+    p2 = json.loads(ok("moisture", "predict", str(EX / "moisture.csv"), "--moisture", "0.45", "--json"))
     assert p2["aor_deg"] == pytest.approx(p["aor_deg"], rel=1e-9)
 
 
 def test_cli_bad_input(tmp_path):
     assert "design type must be pb or bbd" in user_error("doe", "design", "ccd", FACTORS, "--out", str(tmp_path / "x.csv"))
-    df = pd.read_csv("examples/doe/bbd_results.csv")
+    df = pd.read_csv(str(EX / "doe/bbd_results.csv"))
     p = tmp_path / "r.csv"
     df.drop(columns="surface_energy").to_csv(p, index=False)
     assert "missing factor column(s): surface_energy" in user_error(
@@ -138,4 +141,4 @@ def test_cli_bad_input(tmp_path):
     m = tmp_path / "few.csv"
     m.write_text("moisture,aor_deg\n0.1,30\n0.2,31\n")
     assert "at least 3 points" in fails("moisture", "fit", str(m))
-    assert "not a number" in user_error("moisture", "predict", "examples/moisture.csv", "--moisture", "wet")
+    assert "not a number" in user_error("moisture", "predict", str(EX / "moisture.csv"), "--moisture", "wet")

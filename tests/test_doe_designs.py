@@ -1,6 +1,7 @@
 """Designs: Plackett-Burman generators, Box-Behnken structure, coding, seeds, factor files."""
 
 from itertools import combinations
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,6 +12,8 @@ from demcal.doe import (Factor, bbd_matrix, box_behnken, load_factors, pb_matrix
 from demcal.doe.designs import PB_GENERATORS
 from demcal.doe.model import model_matrix, quadratic_terms
 from demcal.errors import InputError
+
+EX = Path(__file__).resolve().parents[1] / "examples"
 
 # Plackett & Burman (1946), first rows, written out independently of the module's table
 PUBLISHED_FIRST_ROWS = {
@@ -139,7 +142,7 @@ def test_factor_validation():
 
 
 def test_load_factors_example_and_errors(tmp_path):
-    fs, spec = load_factors("examples/doe/factors.toml")
+    fs, spec = load_factors(str(EX / "doe/factors.toml"))
     names = [f.name for f in fs]
     assert len(fs) == 10 and "surface_energy" in names
     assert spec.factors == ["pp_static_friction", "pp_rolling_friction", "surface_energy"]

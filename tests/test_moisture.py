@@ -2,6 +2,7 @@
 statsmodels' OLS prediction intervals, a direct RSS minimisation)."""
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,6 +13,8 @@ from scipy import stats
 from demcal.errors import InputError
 from demcal.moisture import (analysis_from_json, analysis_to_json, fit_model, fit_moisture, predict_aor,
                              read_moisture_table)
+
+EX = Path(__file__).resolve().parents[1] / "examples"
 
 RNG = np.random.default_rng(49)
 CM = np.repeat(np.linspace(0.15, 0.6, 7), 3)
@@ -114,7 +117,7 @@ def test_bad_moisture_data(tmp_path):
 
 
 def test_example_data_reads_and_fits():
-    cm, aor, mc, ac = read_moisture_table("examples/moisture.csv")
+    cm, aor, mc, ac = read_moisture_table(str(EX / "moisture.csv"))
     assert (mc, ac) == ("moisture", "aor_deg") and cm.size >= 10
     an = fit_moisture(cm, aor)
     assert an.fits["linear"].r_squared > 0.9
