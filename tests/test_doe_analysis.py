@@ -333,3 +333,16 @@ def test_myers_montgomery_example_7_5():
     assert res.lack_of_fit_p == pytest.approx(0.4774, abs=0.0006)
     for term, v in MM_ACTUAL.items():  # the printed values are exact decimals
         assert res.model.coefficients[term] == pytest.approx(v, rel=1e-9)
+
+
+def test_lenth_on_request_uses_the_dummy_contrasts():
+    fs = [Factor(n, 0, 1) for n in "ABC"]
+    df = plackett_burman(fs, 8)  # 4 dummy columns
+    m = pb_matrix(8)
+    y = 2 + 1.5 * m[:, 0] + RNG.normal(0, 0.1, 8)
+    df["y"] = y
+    res = analyze_screening(df, "y", fs, method="lenth")
+    contrasts = [y[m[:, j] > 0].mean() - y[m[:, j] < 0].mean() for j in range(7)]
+    assert res.pse == pytest.approx(lenth_pse(contrasts), rel=1e-12)
+    assert res.df_error == pytest.approx(7 / 3)
+    assert res.significant == ["A"]

@@ -79,6 +79,12 @@ def test_target_outside_reachable_range_warns_and_gives_the_closest(fitted):
     res = optimize(fitted, ymin - 5, n_starts=12, family=False)
     assert res.best.predicted["aor"] == pytest.approx(ymin, abs=1e-3)
     assert res.best.desirability < 1
+    # maximize / minimize reach the grid's extremes (within the grid's own resolution)
+    res = optimize(fitted, Goal("aor", "maximize"), n_starts=8)
+    assert ymax - 1e-9 <= res.best.predicted["aor"] <= ymax + 1e-2
+    assert not res.warnings and not res.notes and res.family is None
+    res = optimize(fitted, Goal("aor", "minimize"), n_starts=8)
+    assert ymin - 1e-2 <= res.best.predicted["aor"] <= ymin + 1e-9
 
 
 def test_several_responses_and_composite_desirability():

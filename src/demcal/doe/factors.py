@@ -114,7 +114,7 @@ def check_factors(factors: Sequence[Factor]) -> list[Factor]:
     if dup:
         raise InputError(f"factor names must be unique: {', '.join(dup)} repeated")
     for n in names:
-        if n in META_COLUMNS or n.startswith(DUMMY_PREFIX):
+        if n in META_COLUMNS or n.startswith(DUMMY_PREFIX) or n == "Intercept":
             raise InputError(f"factor name {n!r} is reserved for design bookkeeping")
     return factors
 

@@ -318,12 +318,20 @@ def optimize(models: ResponseModel | Sequence[ResponseModel], targets, *, n_star
                 total += ri * (1.0 + (out / span) ** 2)
         return total / r.sum()
 
+    n_target = sum(g.goal == "target" for g in goals)
     found = []
     for s0 in starts:
         res = minimize(objective, s0, bounds=bounds, method="L-BFGS-B")
         z = np.clip(res.x, -1.0, 1.0)
         z = _polish(z, goals, pred)
         D, yv, d = composite(z)
+        if 0.0 < D < 1.0 and n_target == 0:
+            # the surrogate is flat near an optimum of a minimize/maximize goal: refine on D itself
+            ref = minimize(lambda w: -composite(w)[0], z, bounds=bounds, method="L-BFGS-B")
+            z2 = np.clip(ref.x, -1.0, 1.0)
+            if composite(z2)[0] > D:
+                z = z2
+                D, yv, d = composite(z)
         found.append((D, z, yv, d))
     found.sort(key=lambda t: (-round(t[0], 9), float(np.linalg.norm(t[1]))))
     solutions: list[Solution] = []
@@ -340,8 +348,7 @@ def optimize(models: ResponseModel | Sequence[ResponseModel], targets, *, n_star
         if len(solutions) >= n_solutions:
             break
 
-    n_target = sum(g.goal == "target" for g in goals)
-    if len(goals) < len(free):
+    if n_target == len(goals) and len(goals) < len(free):
         notes.append(
             f"{len(goals)} response(s) cannot pin down {len(free)} free factors: the best settings form a "
             f"{len(free) - len(goals)}-dimensional set; the solutions listed are distinct points of it")
