@@ -90,6 +90,20 @@ def test_analyze_screening_and_rsm_json_contract(tmp_path):
     assert "Solutions" in text
 
 
+def test_steepest_path_from_a_screening_model(tmp_path):
+    model = tmp_path / "s.json"
+    ok("doe", "analyze", "screening", str(EX / "doe/pb_results.csv"), "--response", "aor_deg", "--save-model", str(model))
+    sig = "pp_static_friction,pp_rolling_friction,surface_energy"
+    d = json.loads(ok("doe", "steepest", str(model), "--out", str(tmp_path / "p.csv"), "--toward", "20",
+                      "--factors", sig, "--json"))
+    assert d["direction"] == "descent"
+    path = pd.read_csv(tmp_path / "p.csv")
+    assert path.aor_deg_predicted.is_monotonic_decreasing
+    assert path.density.nunique() == 1  # not among the moving factors
+    # the factor with the largest effect (surface energy) moves one step = 0.25 coded = 0.1875 J/m^2
+    assert path.surface_energy.diff().dropna().round(10).unique().tolist() == [-0.1875]
+
+
 def test_optimize_unreachable_target_warns(tmp_path):
     model = tmp_path / "m.json"
     ok("doe", "analyze", "rsm", str(EX / "doe/bbd_results.csv"), "--response", "aor_deg", "--save-model", str(model))

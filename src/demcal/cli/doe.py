@@ -180,8 +180,9 @@ def analyze(
         model = res.model
         if plots is not None:
             from demcal.doe.plots import contour_plots, residual_plots, surface_plots
-            contour_plots(model, plots / "contours.png", points=df)
-            surface_plots(model, plots / "surfaces.png")
+            if len(model.factors) >= 2:
+                contour_plots(model, plots / "contours.png", points=df)
+                surface_plots(model, plots / "surfaces.png")
             residual_plots(res, plots / "residuals.png")
         out = res.to_dict()
     if save_model is not None:
@@ -326,6 +327,52 @@ def optimize_cmd(
         con.print(ft)
     for n in res.notes:
         con.print(f"note: {n}")
+
+
+@doe_app.command("steepest")
+def steepest(
+    model_file: Path = typer.Argument(..., help="Saved first-order model (analyze screening --save-model)."),
+    out: Path = typer.Option(..., "--out", "-o", help="CSV of the path points to run."),
+    steps: int = typer.Option(5, "--steps", help="Steps after the box centre."),
+    step: float = typer.Option(0.25, "--step", help="Coded step of the factor with the largest effect."),
+    toward: Optional[str] = typer.Option(None, "--toward", help="Target response: go up or down towards it (default: up)."),
+    descent: bool = typer.Option(False, "--descent", help="Go down instead of up."),
+    leave_box: bool = typer.Option(False, "--leave-box", help="Let the path leave the factor box."),
+    factors: Optional[str] = typer.Option(None, "--factors", help="Move only these factors (e.g. the significant ones); the others stay at the centre."),
+    as_json: bool = typer.Option(False, "--json", help="Print the path as JSON."),
+) -> None:
+    """Path of steepest ascent/descent from the box centre along a first-order model."""
+    from demcal.doe.designs import steepest_ascent
+    from demcal.doe.model import ResponseModel
+    from demcal.doe.tables import write_csv
+
+    m = ResponseModel.load(model_file)
+    lin = {n: m.coded_coefficients.get(n, 0.0) for n in m.factor_names}
+    moving = _split_names(factors)
+    if moving:
+        unknown = [n for n in moving if n not in lin]
+        if unknown:
+            raise InputError(f"unknown factor(s) {', '.join(unknown)} (model: {', '.join(lin)})")
+        lin = {n: (v if n in moving else 0.0) for n, v in lin.items()}
+    direction = -1.0 if descent else 1.0
+    if toward is not None:
+        centre = float(m.predict_coded([[0.0] * len(m.factors)])[0])
+        direction = 1.0 if _float(toward, "--toward") >= centre else -1.0
+    path = steepest_ascent(lin, m.factors, n_steps=steps, step=step, direction=direction,
+                           stay_in_box=not leave_box)
+    path[f"{m.response}_predicted"] = m.predict(path[m.factor_names])
+    write_csv(path, out)
+    if as_json:
+        _echo_json({"direction": "ascent" if direction > 0 else "descent",
+                    "path": path.to_dict(orient="records")})
+        return
+    con = _console()
+    t = Table(title=f"Steepest {'ascent' if direction > 0 else 'descent'} of {m.response} → {out}")
+    for c in path.columns:
+        t.add_column(str(c), justify="right")
+    for row in path.itertuples(index=False):
+        t.add_row(*[_fmt(float(v)) for v in row])
+    con.print(t)
 
 
 def register(app: typer.Typer) -> None:

@@ -17,6 +17,7 @@ from scipy import stats
 
 from demcal.doe.analysis import ResponseSurfaceResult, ScreeningResult, prepare
 from demcal.doe.model import ResponseModel
+from demcal.errors import InputError
 
 
 def _save(fig: Figure, path: str | Path) -> Path:
@@ -85,6 +86,12 @@ def _grid(model: ResponseModel, i: int, j: int, hold: Mapping[str, float] | None
 
 def _pairs(model: ResponseModel, pairs):
     names = model.factor_names
+    if len(names) < 2:
+        raise InputError("contour and surface plots need at least two factors")
+    for pair in pairs or []:
+        for n in pair:
+            if n not in names:
+                raise InputError(f"plot pair names an unknown factor {n!r}")
     if pairs is None:
         return list(combinations(range(len(names)), 2))
     return [(names.index(a), names.index(b)) for a, b in pairs]
