@@ -103,6 +103,8 @@ def test_bad_moisture_data(tmp_path):
         fit_moisture([0.1, 0.2], [30, 31])
     with pytest.raises(InputError, match="all moisture values are equal"):
         fit_moisture([0.2, 0.2, 0.2], [30, 31, 32])
+    with pytest.raises(InputError, match="all AoR values are equal"):
+        fit_moisture([0.1, 0.2, 0.3], [30, 30, 30])
     with pytest.raises(InputError, match="at least 5 points"):
         fit_model(CM[:4], CM[:4] + 30, "exponential_offset")
     with pytest.raises(InputError, match="positive"):

@@ -158,6 +158,8 @@ def _check_xy(cm, aor) -> tuple[np.ndarray, np.ndarray]:
         raise InputError(f"moisture data need at least 3 points, got {x.size}")
     if np.ptp(x) == 0:
         raise InputError("all moisture values are equal: no relation to fit")
+    if np.ptp(y) == 0:
+        raise InputError("all AoR values are equal: no relation to fit")
     return x, y
 
 
