@@ -130,7 +130,7 @@ def surface_plots(model: ResponseModel, path: str | Path, *, pairs: Sequence[tup
     pr = _pairs(model, pairs)
     ncol = min(len(pr), 3)
     nrow = int(np.ceil(len(pr) / ncol))
-    fig = Figure(figsize=(4.4 * ncol, 3.8 * nrow), layout="constrained")
+    fig = Figure(figsize=(4.6 * ncol, 4.6 * nrow), layout="constrained")
     fs = model.factors
     for m, (i, j) in enumerate(pr):
         ax = fig.add_subplot(nrow, ncol, m + 1, projection="3d")
