@@ -130,7 +130,7 @@ def surface_plots(model: ResponseModel, path: str | Path, *, pairs: Sequence[tup
     pr = _pairs(model, pairs)
     ncol = min(len(pr), 3)
     nrow = int(np.ceil(len(pr) / ncol))
-    fig = Figure(figsize=(4.6 * ncol, 4.6 * nrow), layout="constrained")
+    fig = Figure(figsize=(4.8 * ncol, 4.4 * nrow))
     fs = model.factors
     for m, (i, j) in enumerate(pr):
         ax = fig.add_subplot(nrow, ncol, m + 1, projection="3d")
@@ -140,6 +140,8 @@ def surface_plots(model: ResponseModel, path: str | Path, *, pairs: Sequence[tup
         ax.set_ylabel(fs[j].name, fontsize=8)
         ax.set_zlabel(model.response, fontsize=8)
         ax.tick_params(labelsize=6)
+        ax.set_box_aspect(None, zoom=0.82)  # room for the axis labels inside the panel
+    fig.subplots_adjust(left=0.0, right=0.97, bottom=0.02, top=0.92, wspace=0.1)
     fig.suptitle(f"Fitted {model.response}")
     return _save(fig, path)
 
