@@ -1,7 +1,84 @@
-"""CLI verbs of this area (`demcal aor ...`); filled in by the area's issue."""
+"""CLI verbs of the AoR area: ``demcal aor image PHOTO...``."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Optional
 
 import typer
 
+from demcal.errors import InputError
+
+aor_app = typer.Typer(help="Angle of repose from photographs of heaps.", no_args_is_help=True)
+
+
+def _fmt(v, nd=2) -> str:
+    return "—" if v is None else f"{v:.{nd}f}"
+
+
+@aor_app.command("image")
+def image(
+    photos: list[Path] = typer.Argument(..., help="Side-view photo(s) of heaps (PNG/JPEG/TIFF); "
+                                                  "several = replicates, reported with mean and sd."),
+    base_diameter_mm: Optional[float] = typer.Option(
+        None, "--base-diameter-mm", help="Visible base width of the heap in mm (the disc diameter)."),
+    mm_per_px: Optional[float] = typer.Option(None, "--mm-per-px", help="Scale in mm per pixel."),
+    plot: Optional[Path] = typer.Option(
+        None, "--plot", help="Write a PNG: each photo with contour, fit, inflection points, "
+                             "tangents and angles."),
+    as_json: bool = typer.Option(False, "--json", help="Print the results as JSON."),
+    per_flank: bool = typer.Option(False, "--per-flank",
+                                   help="Fit each flank with its own width (left and right differ)."),
+    threshold: Optional[float] = typer.Option(
+        None, "--threshold", help="Grey threshold in image units (0-255 for 8-bit); default Otsu."),
+    heap: str = typer.Option("auto", "--heap", help="Heap tone: auto, dark or light."),
+    tilt_deg: Optional[float] = typer.Option(
+        None, "--tilt-deg", help="Known tilt of the base (deg, + rising right); default measured."),
+    no_tilt: bool = typer.Option(False, "--no-tilt-correction",
+                                 help="Keep the image horizontal as the base direction."),
+) -> None:
+    """Measure the angle of repose of heaps in photos (Gaussian inflection method)."""
+    from demcal.aor.measure import measure_photos
+
+    if base_diameter_mm is not None and mm_per_px is not None:
+        raise InputError("give one scale, not both: --base-diameter-mm or --mm-per-px")
+    if base_diameter_mm is None and mm_per_px is None:
+        raise InputError("give a scale: --base-diameter-mm D or --mm-per-px S")
+    if plot is not None and not plot.parent.exists():
+        raise InputError(f"{plot.parent}: no such directory for --plot")
+    result, pps, fits = measure_photos(
+        photos, base_diameter_mm=base_diameter_mm, mm_per_px=mm_per_px, per_flank=per_flank,
+        threshold=threshold, heap=heap, tilt_deg=tilt_deg, correct_tilt=not no_tilt)
+    if plot is not None:
+        from demcal.aor.plot import plot_photo_fits
+
+        plot_photo_fits(pps, fits, plot, titles=[p.name for p in photos])
+        result["plot"] = str(plot)
+    if as_json:
+        typer.echo(json.dumps(result, indent=2))
+        return
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title="Angle of repose (Gaussian inflection method"
+                        + (", per flank)" if per_flank else ")"))
+    for col in ("photo", "AoR °", "left °", "right °", "R²", "H/D °", "tilt °", "mm/px"):
+        table.add_column(col, justify="left" if col == "photo" else "right")
+    for r in result["photos"]:
+        table.add_row(Path(r["path"]).name, _fmt(r["angle_deg"]), _fmt(r["left_deg"]),
+                      _fmt(r["right_deg"]), _fmt(r["r_squared"], 4),
+                      _fmt(r["height_diameter_deg"]), _fmt(r["tilt_deg"]),
+                      _fmt(r["mm_per_px"], 4))
+    console = Console()
+    console.print(table)
+    if len(result["photos"]) > 1:
+        console.print(f"mean {result['mean_deg']:.2f}°  sd {result['sd_deg']:.2f}°  "
+                      f"(n = {len(result['photos'])})")
+    if plot is not None:
+        console.print(f"plot: {plot}")
+
 
 def register(app: typer.Typer) -> None:
-    """Add this area's verbs to the root app (none yet)."""
+    """Add ``demcal aor ...`` to the root app."""
+    app.add_typer(aor_app, name="aor")
