@@ -26,7 +26,7 @@ from scipy import ndimage
 from demcal.aor.fit import Profile
 from demcal.errors import InputError
 
-__all__ = ["PhotoProfile", "read_image", "to_gray", "photo_profile", "image_profile",
+__all__ = ["PhotoProfile", "read_image", "to_gray", "to_gray_u8", "photo_profile", "image_profile",
            "otsu_threshold"]
 
 #: A heap must cover at least this fraction of the image ...
@@ -133,6 +133,20 @@ def to_gray(img: np.ndarray) -> np.ndarray:
     return g
 
 
+def to_gray_u8(img: np.ndarray) -> np.ndarray:
+    """8-bit luma of an 8-bit image, in integer arithmetic (about 4x faster than float)."""
+    if img.ndim == 2:
+        return img
+    if img.shape[2] < 3:
+        return np.ascontiguousarray(img[..., 0])
+    # Rec. 601 weights in 1/256: 77, 150, 29 (sum 256), rounded.
+    g = img[..., 0].astype(np.uint16) * np.uint16(77)
+    g += img[..., 1].astype(np.uint16) * np.uint16(150)
+    g += img[..., 2].astype(np.uint16) * np.uint16(29)
+    g += np.uint16(128)
+    return (g >> np.uint16(8)).astype(np.uint8)
+
+
 def otsu_threshold(sample: np.ndarray, nbins: int = 256) -> float:
     """Otsu's threshold (between-class variance maximum) of grey values in [0, 1]."""
     hist, edges = np.histogram(sample, bins=nbins, range=(0.0, 1.0))
@@ -159,17 +173,27 @@ def _largest_component(mask: np.ndarray) -> tuple[np.ndarray, tuple[slice, slice
     labels, n = ndimage.label(mask)
     if n == 0:
         raise InputError("no heap found: nothing stands out from the background")
-    counts = np.bincount(labels.ravel())
-    counts[0] = 0
-    k = int(np.argmax(counts))
-    sl = ndimage.find_objects(labels, max_label=k)[k - 1]
+    # Count pixels only for regions whose bounding box could hold the largest one
+    # (a full bincount of a 12-MP label image costs more than the labelling).
+    boxes = ndimage.find_objects(labels)
+    box_area = np.array([(b[0].stop - b[0].start) * (b[1].stop - b[1].start) for b in boxes])
+    best_k, best_n = 0, -1
+    for i in np.argsort(box_area)[::-1]:
+        if box_area[i] <= best_n:
+            break                      # no smaller box can hold more pixels
+        cnt = int(np.count_nonzero(labels[boxes[i]] == i + 1))
+        if cnt > best_n:
+            best_k, best_n = int(i) + 1, cnt
+    k = best_k
+    sl = boxes[k - 1]
     comp = labels[sl] == k
     # Fill holes: background regions of the crop that do not touch its border.
     bg, nb = ndimage.label(~comp)
     if nb:
-        edge = np.unique(np.concatenate([bg[0], bg[-1], bg[:, 0], bg[:, -1]]))
-        holes = ~np.isin(bg, edge) & (bg > 0)
-        comp |= holes
+        outside = np.zeros(nb + 1, dtype=bool)
+        outside[0] = True                     # label 0 is the component itself
+        outside[np.concatenate([bg[0], bg[-1], bg[:, 0], bg[:, -1]])] = True
+        comp |= ~outside[bg]
     return comp, sl
 
 
@@ -193,7 +217,10 @@ def image_profile(gray: np.ndarray, *, base_diameter_mm: float | None = None,
                   heap: str = "auto", tilt_deg: float | None = None,
                   base_row: float | None = None, correct_tilt: bool = True,
                   source: str = "image", preview: np.ndarray | None = None) -> PhotoProfile:
-    """Profile of the heap in a grey image (values in [0, 1]); see :func:`photo_profile`."""
+    """Profile of the heap in a grey image (uint8, or float in [0, 1]); see :func:`photo_profile`.
+
+    ``threshold`` is a fraction of full scale (0-1) here.
+    """
     if (base_diameter_mm is None) == (mm_per_px is None):
         raise InputError("give exactly one scale: --base-diameter-mm or --mm-per-px")
     for name, v in (("base diameter", base_diameter_mm), ("mm per px", mm_per_px)):
@@ -202,7 +229,8 @@ def image_profile(gray: np.ndarray, *, base_diameter_mm: float | None = None,
     if heap not in ("auto", "dark", "light"):
         raise InputError(f"heap must be 'auto', 'dark' or 'light', got {heap!r}")
     h, w = gray.shape
-    sample = _subsample(gray)
+    full = 255.0 if gray.dtype == np.uint8 else 1.0     # grey units of the array
+    sample = _subsample(gray).astype(np.float32) / np.float32(full)
     lo, hi = np.percentile(sample, [0.5, 99.5])
     if hi - lo < 0.04:
         raise InputError(f"{source}: no heap found: the image is uniform (blank or all one tone)")
@@ -213,10 +241,10 @@ def image_profile(gray: np.ndarray, *, base_diameter_mm: float | None = None,
     if heap == "auto":
         # The background fills the image border (the heap rarely touches the top or sides).
         border = np.concatenate([gray[0, :], gray[: 2 * h // 3, 0], gray[: 2 * h // 3, -1]])
-        heap_is_dark = bool(np.mean(border < t) < 0.5)
+        heap_is_dark = bool(np.mean(border < t * full) < 0.5)
     else:
         heap_is_dark = heap == "dark"
-    mask = gray < t if heap_is_dark else gray > t
+    mask = gray < t * full if heap_is_dark else gray > t * full
 
     comp, (rs, cs) = _largest_component(mask)
     area = int(comp.sum())
@@ -304,14 +332,13 @@ def photo_profile(path, *, base_diameter_mm: float | None = None,
     correct_tilt : set False to keep the image's horizontal as the base direction.
     """
     img = read_image(path)
-    gray = to_gray(img)
+    gray = to_gray_u8(img) if img.dtype == np.uint8 else to_gray(img)
     if threshold is not None:
         threshold = float(threshold) / _full_scale(img)
-    preview = img if img.ndim == 3 and img.shape[2] >= 3 else gray
-    if preview is img:
+    if img.ndim == 3 and img.shape[2] >= 3 and img.dtype == np.uint8:
         preview = img[..., :3]
-        if preview.dtype != np.uint8:
-            preview = to_gray(img)
+    else:
+        preview = gray
     return image_profile(gray, base_diameter_mm=base_diameter_mm, mm_per_px=mm_per_px,
                          threshold=threshold, heap=heap, tilt_deg=tilt_deg, base_row=base_row,
                          correct_tilt=correct_tilt, source=str(path), preview=preview)

@@ -42,6 +42,7 @@ class Scene:
     noise: float = 0.015
     clutter: int = 12
     seed: int = 0
+    supersample: int = 3           # antialiasing samples per pixel side
     extra: dict = field(default_factory=dict)
 
     @property
@@ -89,10 +90,11 @@ def _scene_xy(scene: Scene, rows: np.ndarray, cols: np.ndarray) -> tuple[np.ndar
     return right * math.cos(p) + up * math.sin(p), -right * math.sin(p) + up * math.cos(p)
 
 
-def _coverage(scene: Scene, inside: Callable[[np.ndarray, np.ndarray], np.ndarray],
-              ss: int = 3) -> np.ndarray:
+def _coverage(scene: Scene, inside: Callable[[np.ndarray, np.ndarray], np.ndarray]
+              ) -> np.ndarray:
     """Fraction of each pixel inside a region given as a test on scene (x, y), by ss×ss samples."""
     H, W = scene.height_px, scene.width_px
+    ss = max(1, int(scene.supersample))
     cov = np.zeros((H, W), dtype=np.float32)
     offs = (np.arange(ss) + 0.5) / ss - 0.5
     cols = np.arange(W, dtype=float)
@@ -124,7 +126,7 @@ def _compose(scene: Scene, heap_cov: np.ndarray) -> np.ndarray:
     # Wall: gradient and a light fall-off from the upper left.
     grad = (1.0 - 0.12 * yy / H) * (1.0 - 0.10 * xx / W)
     wall = (np.array([0.15, 0.15, 0.17]) if light else np.array([0.86, 0.84, 0.80]))
-    img = grad[..., None] * wall[None, None, :]
+    img = grad[..., None] * wall.astype(np.float32)[None, None, :]
     # Clutter: rectangles and ellipses on the wall, kept away from the heap and the stand.
     x_s, y_s = _scene_xy(scene, yy, xx)
     top = float(scene.extra.get("heap_height_mm", 80.0))
@@ -154,9 +156,9 @@ def _compose(scene: Scene, heap_cov: np.ndarray) -> np.ndarray:
     gx = ndimage.sobel(ndimage.gaussian_filter(heap_cov, 4.0), axis=1)
     shade = 1.0 + np.clip(-4.0 * gx, -0.15, 0.15)
     tex = 1.0 + 0.08 * _smooth_noise(rng, (H, W), 1.2) + 0.05 * _smooth_noise(rng, (H, W), 6.0)
-    heap_rgb = base[None, None, :] * (shade * tex)[..., None]
+    heap_rgb = base.astype(np.float32)[None, None, :] * (shade * tex)[..., None]
     img = img * (1 - heap_cov[..., None]) + heap_cov[..., None] * heap_rgb
-    img += scene.noise * rng.standard_normal(img.shape)
+    img += np.float32(scene.noise) * rng.standard_normal(img.shape, dtype=np.float32)
     return (np.clip(img, 0.0, 1.0) * 255.0 + 0.5).astype(np.uint8)
 
 
