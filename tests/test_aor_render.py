@@ -47,7 +47,7 @@ def test_two_azimuths_average():
 def test_sphere_heap_matches_its_surface(small_heap):
     fn, c, r = small_heap
     fit = gaussian_aor(heap_profile(c, r, pixel_mm=0.5))
-    assert abs(fit.angle_deg - gaussian_angle_deg(30.0, 50.0)) < 0.75
+    assert abs(fit.angle_deg - gaussian_angle_deg(30.0, 50.0)) < 0.5
     assert abs(fit.xc) < 1.0           # centred on the heap's centroid
 
 

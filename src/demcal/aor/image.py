@@ -17,6 +17,7 @@ half-coverage threshold of an edge pixel unbiased.
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -89,10 +90,12 @@ def read_image(path) -> np.ndarray:
     except OSError as exc:
         raise InputError(f"{p}: cannot read ({exc.strerror})") from None
     try:
-        img = iio.imread(p)
-    except Exception as exc:  # imageio raises many types for undecodable data
-        reason = str(exc).splitlines()[0][:120] if str(exc) else type(exc).__name__
-        raise InputError(f"{p}: not an image or unreadable ({reason})") from None
+        with warnings.catch_warnings():       # imageio's plugin probing warns on non-images
+            warnings.simplefilter("ignore")
+            img = iio.imread(p)
+    except Exception:  # imageio raises many types for undecodable data
+        raise InputError(f"{p}: not an image or unreadable (cannot decode it as PNG, JPEG, "
+                         "TIFF or another image format)") from None
     img = np.asarray(img)
     if img.ndim == 4:             # multi-page TIFF / animation: first frame
         img = img[0]
