@@ -151,3 +151,24 @@ def test_not_an_image_and_missing_file(tmp_path):
         photo_profile(tmp_path / "missing.jpg", base_diameter_mm=150.0)
     with pytest.raises(InputError, match="directory"):
         photo_profile(tmp_path, base_diameter_mm=150.0)
+
+
+def test_heap_cut_by_the_frame_cannot_use_base_diameter(tmp_path):
+    fn = gaussian_profile(45.0, 70.0)
+    img = render_photo(fn, small_scene(seed=7))
+    save_photo(tmp_path / "cut.png", img[:, 150:])            # left foot outside the frame
+    with pytest.raises(InputError, match="left"):
+        photo_profile(tmp_path / "cut.png", base_diameter_mm=150.0)
+    photo_profile(tmp_path / "cut.png", mm_per_px=S)           # a given scale still works
+
+
+def test_example_generator_reproduces_bundled_answer(tmp_path):
+    from demcal.aor.examples import make_example_photos
+
+    make_example_photos(tmp_path, names=["replicate_1.jpg"])
+    new = json.loads((tmp_path / "replicate_1.json").read_text())
+    old = json.loads((EXAMPLES_DIR / "replicate_1.json").read_text())
+    assert new == old
+    a = iio.imread(tmp_path / "replicate_1.jpg").astype(int)
+    b = iio.imread(EXAMPLES_DIR / "replicate_1.jpg").astype(int)
+    assert np.abs(a - b).mean() < 1.0

@@ -40,7 +40,7 @@ _SQRT_HALF_PI = math.sqrt(math.pi / 2.0)
 _EXP_M_HALF = math.exp(-0.5)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Profile:
     """A heap's upper contour seen from the side, base at ``y = 0``.
 
@@ -212,7 +212,7 @@ def _se(pcov: np.ndarray, grad: np.ndarray) -> float:
     return math.sqrt(v) if v >= 0 and math.isfinite(v) else math.nan
 
 
-def gaussian_aor(profile: Profile, *, per_flank: bool = False) -> GaussianAoR:
+def gaussian_aor(profile: Profile, per_flank: bool = False) -> GaussianAoR:
     """Angle of repose by the Gaussian inflection method (Luo et al. 2018).
 
     Fits ``y = y0 + A/(w sqrt(pi/2)) exp(-2 (x - xc)^2 / w^2)`` by nonlinear least

@@ -46,7 +46,7 @@ def _save(fig: Figure, path) -> None:
     fig.savefig(path, dpi=110)
 
 
-def plot_profile_fit(profile, fit, path, *, title: str | None = None) -> None:
+def plot_profile_fit(profile, fit, path, title: str | None = None) -> None:
     """Write a PNG of the profile (mm), the fitted Gaussian, inflection points and tangents.
 
     ``fit`` is a :class:`demcal.aor.fit.GaussianAoR`; the angles are written on the figure.

@@ -106,9 +106,9 @@ def _project(c_mm: np.ndarray, centre_xy: np.ndarray, azimuth_deg: float) -> np.
     return (c_mm[:, 0] - centre_xy[0]) * math.cos(a) + (c_mm[:, 1] - centre_xy[1]) * math.sin(a)
 
 
-def heap_profile(centers: np.ndarray, radii: np.ndarray, *, pixel_mm: float = 0.5,
+def heap_profile(centers: np.ndarray, radii: np.ndarray, pixel_mm: float = 0.5,
                  azimuths_deg: Sequence[float] = (0, 45, 90, 135),
-                 base_z: float = 0.0, gap: float | None = None) -> Profile:
+                 base_z: float = 0.0, *, gap: float | None = None) -> Profile:
     """Side-view profile of a heap of spheres, averaged over azimuths.
 
     Parameters

@@ -63,7 +63,7 @@ def _run_demo(as_json: bool) -> None:
                       f"{r['measured_deg'] - r['known_deg']:+.2f}",
                       f"{r['left_deg']:.2f} ({r['known_left_deg']:.2f})",
                       f"{r['right_deg']:.2f} ({r['known_right_deg']:.2f})",
-                      f"{r['tilt_deg']:+.2f} ({r['known_tilt_deg']:+.1f})")
+                      f"{r['tilt_deg']:+.1f} ({r['known_tilt_deg']:+.1f})")
         console.print(t)
         console.print(f"replicates: mean {mean:.2f}°, sd {sd:.2f}° (n = {len(reps)});  "
                       f"photos in {folder}")
