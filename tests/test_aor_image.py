@@ -172,3 +172,14 @@ def test_example_generator_reproduces_bundled_answer(tmp_path):
     a = iio.imread(tmp_path / "replicate_1.jpg").astype(int)
     b = iio.imread(EXAMPLES_DIR / "replicate_1.jpg").astype(int)
     assert np.abs(a - b).mean() < 1.0
+
+
+def test_dark_disc_joins_the_silhouette_and_gives_the_base(tmp_path):
+    # a disc as dark as the heap: the base line is the disc's underside, the angle unchanged
+    fn = gaussian_profile(45.0, 70.0)
+    save_photo(tmp_path / "d.jpg", render_photo(fn, small_scene(tilt_deg=4.0, seed=9, dark_disc=True)))
+    pp = photo_profile(tmp_path / "d.jpg", base_diameter_mm=153.0)     # disc + its 1.5 mm lips
+    assert pp.tilt_deg == pytest.approx(4.0, abs=0.1)
+    fit = gaussian_aor(pp.profile, per_flank=True)
+    expected = gaussian_angle_deg(45.0, 70.0)
+    assert abs(fit.left_deg - expected) < 0.5 and abs(fit.right_deg - expected) < 0.5

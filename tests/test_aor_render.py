@@ -111,3 +111,15 @@ def test_plot_profile_fit_writes_png(small_heap, tmp_path):
     img = iio.imread(out)
     assert img.ndim == 3 and img.shape[0] > 200 and img.shape[1] > 400
     assert img[..., :3].std() > 10          # something is drawn
+
+
+def test_max_z_cuts_material_left_above_the_heap(small_heap):
+    fn, c, r = small_heap
+    # a column of touching spheres standing on the crest, up to 90 mm (a clogged funnel)
+    top = c[np.argmax(c[:, 2])]
+    col = np.array([[top[0], top[1], top[2] + 3e-3 * (k + 1)] for k in range(20)])
+    c2, r2 = np.vstack([c, col]), np.concatenate([r, np.full(20, 1.5e-3)])
+    assert heap_profile(c2, r2, azimuths_deg=(0,)).height_mm > 80
+    a = heap_profile(c, r, azimuths_deg=(0,))
+    b = heap_profile(c2, r2, azimuths_deg=(0,), max_z=top[2] + 1e-4)
+    np.testing.assert_allclose(a.y_mm, b.y_mm)

@@ -108,7 +108,8 @@ def _project(c_mm: np.ndarray, centre_xy: np.ndarray, azimuth_deg: float) -> np.
 
 def heap_profile(centers: np.ndarray, radii: np.ndarray, pixel_mm: float = 0.5,
                  azimuths_deg: Sequence[float] = (0, 45, 90, 135),
-                 base_z: float = 0.0, *, gap: float | None = None) -> Profile:
+                 base_z: float = 0.0, *, gap: float | None = None,
+                 max_z: float | None = None) -> Profile:
     """Side-view profile of a heap of spheres, averaged over azimuths.
 
     Parameters
@@ -120,6 +121,8 @@ def heap_profile(centers: np.ndarray, radii: np.ndarray, pixel_mm: float = 0.5,
         heap's centroid; the profiles are averaged column by column.
     base_z : height of the base plane (m); the profile's ``y = 0``.
     gap : contact tolerance for the heap cluster (m), see :func:`heap_particles`.
+    max_z : ignore spheres whose centre is above this height (m), e.g. material still
+        hanging in the funnel and touching the heap.
 
     Returns
     -------
@@ -132,6 +135,11 @@ def heap_profile(centers: np.ndarray, radii: np.ndarray, pixel_mm: float = 0.5,
     if not az:
         raise InputError("azimuths_deg is empty: give at least one viewing direction")
     c, r = _check_particles(centers, radii)
+    if max_z is not None:
+        low = c[:, 2] <= max_z
+        c, r = c[low], r[low]
+        if c.shape[0] == 0:
+            raise InputError(f"no particles below max_z = {max_z} m")
     keep = heap_particles(c, r, base_z=base_z, gap=gap)
     c_mm, r_mm = c[keep] * 1e3, r[keep] * 1e3
     h_mm = c_mm[:, 2] - base_z * 1e3

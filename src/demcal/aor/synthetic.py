@@ -39,6 +39,7 @@ class Scene:
     disc_diameter_mm: float = 150.0
     plate_mm: float = 3.0          # disc thickness
     light_heap: bool = False       # light heap on a dark background instead of dark on light
+    dark_disc: bool = False        # disc as dark as the heap (it then joins the silhouette)
     noise: float = 0.015
     clutter: int = 12
     seed: int = 0
@@ -148,6 +149,8 @@ def _compose(scene: Scene, heap_cov: np.ndarray) -> np.ndarray:
     stand_cov = _coverage(scene, lambda x, y: (np.abs(x) < 9.0) & (y < -t))
     plate_cov = _coverage(scene, lambda x, y: (np.abs(x) < R + 1.5) & (y < 0) & (y >= -t))
     steel = np.array([0.30, 0.30, 0.33]) if light else np.array([0.70, 0.71, 0.74])
+    if scene.dark_disc:
+        steel = np.array([0.80, 0.80, 0.82]) if light else np.array([0.20, 0.20, 0.22])
     post = np.array([0.26, 0.26, 0.28]) if light else np.array([0.64, 0.64, 0.66])
     img = img * (1 - stand_cov[..., None]) + stand_cov[..., None] * post
     img = img * (1 - plate_cov[..., None]) + plate_cov[..., None] * steel
