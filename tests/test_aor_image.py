@@ -183,3 +183,16 @@ def test_dark_disc_joins_the_silhouette_and_gives_the_base(tmp_path):
     fit = gaussian_aor(pp.profile, per_flank=True)
     expected = gaussian_angle_deg(45.0, 70.0)
     assert abs(fit.left_deg - expected) < 0.5 and abs(fit.right_deg - expected) < 0.5
+
+
+def test_camera_jpeg_with_exif_orientation(tmp_path):
+    # a camera held sideways stores the pixels rotated and an EXIF orientation tag (6)
+    from PIL import Image
+
+    img = render_photo(gaussian_profile(45.0, 70.0), small_scene(seed=8))
+    exif = Image.Exif()
+    exif[0x0112] = 6
+    Image.fromarray(np.rot90(img, 1)).save(tmp_path / "cam.jpg", exif=exif, quality=90)
+    pp = photo_profile(tmp_path / "cam.jpg", base_diameter_mm=150.0)
+    assert pp.shape == img.shape[:2]
+    assert abs(gaussian_aor(pp.profile).angle_deg - gaussian_angle_deg(45.0, 70.0)) < 0.5

@@ -92,7 +92,11 @@ def read_image(path) -> np.ndarray:
     try:
         with warnings.catch_warnings():       # imageio's plugin probing warns on non-images
             warnings.simplefilter("ignore")
-            img = iio.imread(p)
+            try:
+                # Pillow first, honouring the EXIF orientation of camera JPEGs
+                img = iio.imread(p, plugin="pillow", rotate=True)
+            except Exception:
+                img = iio.imread(p)           # e.g. 16-bit colour TIFF via tifffile
     except Exception:  # imageio raises many types for undecodable data
         raise InputError(f"{p}: not an image or unreadable (cannot decode it as PNG, JPEG, "
                          "TIFF or another image format)") from None
@@ -276,6 +280,8 @@ def image_profile(gray: np.ndarray, *, base_diameter_mm: float | None = None,
     # Base line: a straight fit through the heap's bottom edge over its central 80 %,
     # where it rests on the disc (the feet may be ragged).
     n = col.size
+    if n < 3:
+        raise InputError(f"{source}: profile too short to fit: {n} columns")
     inner = slice(int(0.1 * n), max(int(0.9 * n), int(0.1 * n) + 2))
     if base_row is not None:
         a, b = float(base_row), 0.0
