@@ -58,17 +58,18 @@ def image(
     if as_json:
         typer.echo(json.dumps(result, indent=2))
         return
+    from rich import box
     from rich.console import Console
     from rich.table import Table
 
     table = Table(title="Angle of repose (Gaussian inflection method"
-                        + (", per flank)" if per_flank else ")"))
-    for col in ("photo", "AoR °", "left °", "right °", "R²", "H/D °", "tilt °", "mm/px"):
-        table.add_column(col, justify="left" if col == "photo" else "right")
+                        + (", per flank)" if per_flank else ")"),
+                  box=box.SIMPLE_HEAD, padding=(0, 1), pad_edge=False)
+    for col in ("photo", "AoR °", "left °", "right °", "R²", "tilt °", "mm/px"):
+        table.add_column(col, justify="left" if col == "photo" else "right", no_wrap=True)
     for r in result["photos"]:
         table.add_row(Path(r["path"]).name, _fmt(r["angle_deg"]), _fmt(r["left_deg"]),
-                      _fmt(r["right_deg"]), _fmt(r["r_squared"], 4),
-                      _fmt(r["height_diameter_deg"]), _fmt(r["tilt_deg"]),
+                      _fmt(r["right_deg"]), _fmt(r["r_squared"], 4), _fmt(r["tilt_deg"]),
                       _fmt(r["mm_per_px"], 4))
     console = Console()
     console.print(table)

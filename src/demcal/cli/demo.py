@@ -52,23 +52,24 @@ def _run_demo(as_json: bool) -> None:
                                                               "n": len(reps)},
                                "folder": str(folder)}, indent=2))
     else:
-        t = Table(title="demcal demo: angle of repose of the example photos",
-                  caption="Gaussian inflection method; left/right from per-flank fits; "
-                          "known values in brackets")
-        for col in ("photo", "known °", "measured °", "error °", "left °", "right °", "tilt °"):
-            t.add_column(col, justify="left" if col == "photo" else "right",
-                         no_wrap=True)
+        from rich import box
+
+        t = Table(title="demcal demo: angle of repose of the example photos (°)",
+                  caption="Gaussian inflection method; left, right, tilt: known/measured "
+                          "(flanks from per-flank fits)",
+                  box=box.SIMPLE_HEAD, padding=(0, 1), pad_edge=False)
+        for col in ("photo", "known", "meas.", "error", "left", "right", "tilt"):
+            t.add_column(col, justify="left" if col == "photo" else "right", no_wrap=True)
         for r in rows:
-            t.add_row(r["photo"], f"{r['known_deg']:.2f}", f"{r['measured_deg']:.2f}",
+            t.add_row(Path(r["photo"]).stem, f"{r['known_deg']:.2f}", f"{r['measured_deg']:.2f}",
                       f"{r['measured_deg'] - r['known_deg']:+.2f}",
-                      f"{r['left_deg']:.2f} ({r['known_left_deg']:.2f})",
-                      f"{r['right_deg']:.2f} ({r['known_right_deg']:.2f})",
-                      f"{r['tilt_deg']:+.1f} ({r['known_tilt_deg']:+.1f})")
+                      f"{r['known_left_deg']:.2f}/{r['left_deg']:.2f}",
+                      f"{r['known_right_deg']:.2f}/{r['right_deg']:.2f}",
+                      f"{r['known_tilt_deg']:+.1f}/{r['tilt_deg']:+.1f}")
         console.print(t)
-        console.print(f"replicates: mean {mean:.2f}°, sd {sd:.2f}° (n = {len(reps)});  "
-                      f"photos in {folder}")
-        console.print("measure your own: demcal aor image PHOTO... --base-diameter-mm 150 "
-                      "--plot out.png")
+        console.print(f"replicates: mean {mean:.2f}°, sd {sd:.2f}° (n = {len(reps)})")
+        console.print(f"photos: {folder}")
+        console.print("your own: demcal aor image PHOTO... --base-diameter-mm D --plot fit.png")
     if tmp is not None:
         tmp.cleanup()
 
