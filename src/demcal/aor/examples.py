@@ -20,17 +20,19 @@ DISC_MM = 150.0
 MM_PER_PX = 0.17
 
 #: name → (profile kind, parameters, scene options). Three replicates of one material
-#: (as the study photographed), a lopsided heap, a light heap on a dark background,
-#: and a heap of 1 mm spheres rendered as a simulation would leave it.
+#: (as the study photographed; one with the funnel in view), a lopsided heap, a light
+#: heap on a dark background (funnel in view), and a heap of 1 mm spheres rendered as a
+#: simulation would leave it.
 EXAMPLES = {
     "replicate_1.jpg": ("gaussian", {"height_mm": 45.0, "w_mm": 70.0}, {"tilt_deg": 1.0, "seed": 11}),
-    "replicate_2.jpg": ("gaussian", {"height_mm": 44.0, "w_mm": 71.5}, {"tilt_deg": -2.5, "seed": 12}),
+    "replicate_2.jpg": ("gaussian", {"height_mm": 44.0, "w_mm": 71.5}, {"tilt_deg": -2.5, "seed": 12,
+                                                                        "funnel_mm": 70.0}),
     "replicate_3.jpg": ("gaussian", {"height_mm": 46.5, "w_mm": 70.5}, {"tilt_deg": 4.0, "seed": 13}),
     "lopsided.jpg": ("split_gaussian", {"height_mm": 44.0, "w_left_mm": 58.0, "w_right_mm": 80.0,
                                         "xc_mm": -6.0}, {"tilt_deg": -3.0, "seed": 14}),
     "light_on_dark.jpg": ("rounded_cone", {"height_mm": 50.0, "angle_deg": 36.0,
                                            "tip_radius_mm": 15.0},
-                          {"tilt_deg": 2.0, "seed": 15, "light_heap": True}),
+                          {"tilt_deg": 2.0, "seed": 15, "light_heap": True, "funnel_mm": 75.0}),
     "particle_heap.jpg": ("spheres", {"height_mm": 40.0, "w_mm": 65.0, "radius_m": 1.0e-3,
                                       "strays": 8}, {"seed": 16}),
 }

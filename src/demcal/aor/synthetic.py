@@ -40,6 +40,7 @@ class Scene:
     plate_mm: float = 3.0          # disc thickness
     light_heap: bool = False       # light heap on a dark background instead of dark on light
     dark_disc: bool = False        # disc as dark as the heap (it then joins the silhouette)
+    funnel_mm: float | None = None  # draw the (heap-toned) funnel with its outlet this high
     noise: float = 0.015
     clutter: int = 12
     seed: int = 0
@@ -154,6 +155,13 @@ def _compose(scene: Scene, heap_cov: np.ndarray) -> np.ndarray:
     post = np.array([0.26, 0.26, 0.28]) if light else np.array([0.64, 0.64, 0.66])
     img = img * (1 - stand_cov[..., None]) + stand_cov[..., None] * post
     img = img * (1 - plate_cov[..., None]) + plate_cov[..., None] * steel
+    if scene.funnel_mm is not None:
+        # A funnel in the heap's tone above it: a separate region the measurement must ignore.
+        h0 = scene.funnel_mm
+        fun_cov = _coverage(scene, lambda x, y: (y >= h0) & (y <= h0 + 70.0)
+                            & (np.abs(x) <= 6.0 + 0.7 * (y - h0)))
+        tone = np.array([0.80, 0.76, 0.66]) if light else np.array([0.24, 0.24, 0.26])
+        img = img * (1 - fun_cov[..., None]) + fun_cov[..., None] * tone
     # Heap: base colour, side lighting (brighter on the left flank) and grain texture.
     base = np.array([0.86, 0.78, 0.58]) if light else np.array([0.30, 0.22, 0.15])
     gx = ndimage.sobel(ndimage.gaussian_filter(heap_cov, 4.0), axis=1)
