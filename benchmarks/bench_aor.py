@@ -14,6 +14,8 @@ from __future__ import annotations
 import platform
 import re
 import statistics
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -46,6 +48,10 @@ def main() -> None:
         measure_photo(photo, base_diameter_mm=150.0)          # warm-up (imports, caches)
         t_photo = _times(lambda: measure_photo(photo, base_diameter_mm=150.0), 5)
         rec, _, _ = measure_photo(photo, base_diameter_mm=150.0)
+        # The whole command, as a user runs it (interpreter start and imports included).
+        cmd = [sys.executable, "-m", "demcal", "aor", "image", str(photo),
+               "--base-diameter-mm", "150", "--json"]
+        t_cli = _times(lambda: subprocess.run(cmd, check=True, capture_output=True), 3)
     c, r = sphere_heap(gaussian_profile(40.0, 65.0), 1e-3, 150.0, strays=10)
     heap_profile(c, r)
     t_heap = _times(lambda: heap_profile(c, r), 5)
@@ -60,6 +66,8 @@ def main() -> None:
         "|---|---:|---:|---|",
         f"| 12 MP JPEG photo (4000×3000) → AoR ({rec['angle_deg']:.2f}°) | {min(t_photo):.3f} |"
         f" {statistics.median(t_photo):.3f} | < 1 s |",
+        f"| `demcal aor image` on it, whole process | {min(t_cli):.3f} |"
+        f" {statistics.median(t_cli):.3f} | — |",
         f"| heap_profile, {c.shape[0]} spheres, 4 azimuths | {min(t_heap):.3f} |"
         f" {statistics.median(t_heap):.3f} | — |",
         "",
