@@ -15,8 +15,7 @@ from demcal.aor.fit import (
     line_fit_aor,
     split_gaussian,
 )
-from demcal.aor.plot import plot_profile_fit
-from demcal.aor.render import heap_particles, heap_profile, silhouette_image
+from demcal.aor.render import heap_particles, heap_profile, plot_profile_fit, silhouette_image
 
 __all__ = [
     "GaussianAoR",

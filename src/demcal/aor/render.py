@@ -23,7 +23,6 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from demcal.aor.fit import Profile
-from demcal.aor.plot import plot_profile_fit
 from demcal.errors import InputError
 
 __all__ = ["heap_profile", "heap_particles", "silhouette_image", "upper_envelope",
@@ -206,3 +205,14 @@ def silhouette_image(centers: np.ndarray, radii: np.ndarray, *, mm_per_px: float
     # Row `row0 - i` covers heights [i, i + 1) px above the base (its centre at i + 1/2),
     # so the base plane is the lower edge of row `row0`; nothing is drawn below it.
     return img, {"col0": col0, "row0": row0, "mm_per_px": float(mm_per_px)}
+
+
+def plot_profile_fit(profile, fit, path, title: str | None = None) -> None:
+    """Write a PNG of the profile, its Gaussian fit, inflection points, tangents and angles.
+
+    See :func:`demcal.aor.plot.plot_profile_fit` (imported on first use: matplotlib is slow
+    to import and most measurements draw nothing).
+    """
+    from demcal.aor.plot import plot_profile_fit as _plot
+
+    _plot(profile, fit, path, title=title)
