@@ -148,3 +148,55 @@ def test_demo_from_another_directory(tmp_path):
         assert abs(r["left_deg"] - r["known_left_deg"]) < 0.5
         assert abs(r["right_deg"] - r["known_right_deg"]) < 0.5
     assert out["replicates"]["n"] == 3
+
+
+def test_profile_verb_on_a_known_gaussian(tmp_path, capsys, monkeypatch):
+    x = np.linspace(-60, 60, 200)
+    H, w = 40.0, 60.0
+    csv = tmp_path / "p.csv"
+    np.savetxt(csv, np.c_[x, H * np.exp(-2 * x**2 / w**2)], delimiter=",", header="x_mm,y_mm",
+               comments="")
+    code, out, err = run(["aor", "profile", csv, "--json"], capsys, monkeypatch)
+    assert code == 0, err
+    assert abs(json.loads(out)["angle_deg"] - gaussian_angle_deg(H, w)) < 0.1
+
+
+def test_particles_verb_matches_library(tmp_path, capsys, monkeypatch):
+    from demcal.aor import gaussian_aor, heap_profile
+    from demcal.aor.synthetic import sphere_heap
+
+    c, r = sphere_heap(gaussian_profile(30.0, 50.0), 1.5e-3, 100.0, strays=4)
+    npz = tmp_path / "trajectory.npz"
+    np.savez(npz, t=np.array([0.0, 1.0]), x=np.stack([np.full_like(c, np.nan), c]), radius=r)
+    code, out, err = run(["aor", "particles", npz, "--json", "--azimuths", "0,90"], capsys,
+                         monkeypatch)
+    assert code == 0, err
+    res = json.loads(out)
+    assert res["angle_deg"] == pytest.approx(
+        gaussian_aor(heap_profile(c, r, azimuths_deg=(0, 90))).angle_deg)
+    assert res["n_heap"] == c.shape[0] - 4 and res["n_particles"] == c.shape[0]
+    code, _, err = run(["aor", "particles", npz, "--frame", "0"], capsys, monkeypatch)
+    assert code == 2 and "NaN" in err and len(err.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("content, match", [
+    ("x,y\n1,2\nfoo,bar\n", "not a number"),
+    ("x,y\n", "no data"),
+    ("1\n2\n3\n", "two columns"),
+    ("0,0\n1,1\n2,0\n", "too short"),
+])
+def test_profile_verb_bad_tables(tmp_path, capsys, monkeypatch, content, match):
+    csv = tmp_path / "bad.csv"
+    csv.write_text(content)
+    code, _, err = run(["aor", "profile", csv], capsys, monkeypatch)
+    assert code == 2 and match in err and len(err.strip().splitlines()) == 1
+
+
+def test_particles_verb_bad_files(tmp_path, capsys, monkeypatch):
+    bad = tmp_path / "x.npz"
+    bad.write_text("no")
+    code, _, err = run(["aor", "particles", bad], capsys, monkeypatch)
+    assert code == 2 and "not a NumPy" in err
+    np.savez(tmp_path / "y.npz", q=np.zeros(3))
+    code, _, err = run(["aor", "particles", tmp_path / "y.npz"], capsys, monkeypatch)
+    assert code == 2 and "radius" in err

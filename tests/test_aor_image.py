@@ -196,3 +196,26 @@ def test_camera_jpeg_with_exif_orientation(tmp_path):
     pp = photo_profile(tmp_path / "cam.jpg", base_diameter_mm=150.0)
     assert pp.shape == img.shape[:2]
     assert abs(gaussian_aor(pp.profile).angle_deg - gaussian_angle_deg(45.0, 70.0)) < 0.5
+
+
+@pytest.mark.skipif(not hasattr(__import__("os"), "geteuid") or __import__("os").geteuid() == 0,
+                    reason="root reads any file")
+def test_unreadable_file(tmp_path):
+    fn = gaussian_profile(45.0, 70.0)
+    p = tmp_path / "locked.png"
+    save_photo(p, render_photo(fn, small_scene(seed=1)))
+    p.chmod(0)
+    try:
+        with pytest.raises(InputError, match="cannot read"):
+            photo_profile(p, base_diameter_mm=150.0)
+    finally:
+        p.chmod(0o644)
+
+
+def test_given_base_row(tmp_path):
+    fn = gaussian_profile(45.0, 70.0)
+    sc = small_scene(seed=10)
+    save_photo(tmp_path / "a.png", render_photo(fn, sc))
+    pp = photo_profile(tmp_path / "a.png", mm_per_px=S, base_row=sc.origin[1])
+    assert pp.tilt_deg == 0.0
+    assert pp.profile.height_mm == pytest.approx(45.0, abs=1.5 * S)

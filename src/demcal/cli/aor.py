@@ -6,6 +6,7 @@ import json
 from pathlib import Path
 from typing import Optional
 
+import numpy as np
 import typer
 
 from demcal.errors import InputError
@@ -37,6 +38,8 @@ def image(
         None, "--tilt-deg", help="Known tilt of the base (deg, + rising right); default measured."),
     no_tilt: bool = typer.Option(False, "--no-tilt-correction",
                                  help="Keep the image horizontal as the base direction."),
+    base_row: Optional[float] = typer.Option(
+        None, "--base-row", help="Image row of a horizontal base line, instead of measuring it."),
 ) -> None:
     """Measure the angle of repose of heaps in photos (Gaussian inflection method)."""
     from demcal.aor.measure import measure_photos
@@ -49,7 +52,8 @@ def image(
         raise InputError(f"{plot.parent}: no such directory for --plot")
     result, pps, fits = measure_photos(
         photos, base_diameter_mm=base_diameter_mm, mm_per_px=mm_per_px, per_flank=per_flank,
-        threshold=threshold, heap=heap, tilt_deg=tilt_deg, correct_tilt=not no_tilt)
+        threshold=threshold, heap=heap, tilt_deg=tilt_deg, correct_tilt=not no_tilt,
+        base_row=base_row)
     if plot is not None:
         from demcal.aor.plot import plot_photo_fits
 
@@ -78,6 +82,94 @@ def image(
                       f"(n = {len(result['photos'])})")
     if plot is not None:
         console.print(f"plot: {plot}")
+
+
+def _print_single(title: str, rec: dict) -> None:
+    from rich import box
+    from rich.console import Console
+    from rich.table import Table
+
+    t = Table(title=title, box=box.SIMPLE_HEAD, padding=(0, 1), pad_edge=False)
+    for col in ("AoR °", "left °", "right °", "R²", "H/D °", "line L/R °", "height mm",
+                "base mm"):
+        t.add_column(col, justify="right", no_wrap=True)
+    t.add_row(_fmt(rec["angle_deg"]), _fmt(rec["left_deg"]), _fmt(rec["right_deg"]),
+              _fmt(rec["r_squared"], 4), _fmt(rec["height_diameter_deg"]),
+              f"{_fmt(rec['line_left_deg'], 1)}/{_fmt(rec['line_right_deg'], 1)}",
+              _fmt(rec["height_mm"], 1), _fmt(rec["base_width_mm"], 1))
+    Console().print(t)
+
+
+def _finish(rec: dict, profile, fit, plot: Optional[Path], as_json: bool, title: str) -> None:
+    if plot is not None:
+        from demcal.aor.plot import plot_profile_fit
+
+        plot_profile_fit(profile, fit, plot, title=title)
+        rec["plot"] = str(plot)
+    if as_json:
+        typer.echo(json.dumps(rec, indent=2))
+    else:
+        _print_single(title, rec)
+        if plot is not None:
+            typer.echo(f"plot: {plot}")
+
+
+def _check_plot(plot: Optional[Path]) -> None:
+    if plot is not None and not plot.parent.exists():
+        raise InputError(f"{plot.parent}: no such directory for --plot")
+
+
+@aor_app.command("profile")
+def profile_cmd(
+    table: Path = typer.Argument(..., help="CSV or whitespace table: x_mm, y_mm (base at y = 0)."),
+    per_flank: bool = typer.Option(False, "--per-flank", help="Fit each flank with its own width."),
+    plot: Optional[Path] = typer.Option(None, "--plot", help="Write a PNG of the profile and fit."),
+    as_json: bool = typer.Option(False, "--json", help="Print the result as JSON."),
+) -> None:
+    """Measure the angle of repose of a profile given as a table of x, y in mm."""
+    from demcal.aor.measure import measure_profile, read_profile_csv
+
+    _check_plot(plot)
+    prof = read_profile_csv(table)
+    try:
+        fit, rec = measure_profile(prof, per_flank=per_flank)
+    except InputError as exc:
+        raise InputError(f"{table}: {exc}") from None
+    _finish({"path": str(table), **rec}, prof, fit, plot, as_json, table.name)
+
+
+@aor_app.command("particles")
+def particles_cmd(
+    npz: Path = typer.Argument(..., help="trajectory.npz (x: T×N×3, radius: N; SI) or a "
+                                         ".npz with position/x (N×3) and radius."),
+    frame: int = typer.Option(-1, "--frame", help="Trajectory frame (default: the last)."),
+    pixel_mm: float = typer.Option(0.5, "--pixel-mm", help="Column spacing of the side view, mm."),
+    azimuths: str = typer.Option("0,45,90,135", "--azimuths",
+                                 help="Viewing directions in degrees, comma-separated (averaged)."),
+    base_z: float = typer.Option(0.0, "--base-z", help="Height of the base plane, m."),
+    per_flank: bool = typer.Option(False, "--per-flank", help="Fit each flank with its own width."),
+    plot: Optional[Path] = typer.Option(None, "--plot", help="Write a PNG of the profile and fit."),
+    as_json: bool = typer.Option(False, "--json", help="Print the result as JSON."),
+) -> None:
+    """Measure the angle of repose of a simulated heap of spheres (side-view silhouette)."""
+    from demcal.aor.measure import measure_profile, read_particles
+    from demcal.aor.render import heap_particles, heap_profile
+
+    _check_plot(plot)
+    try:
+        az = [float(a) for a in azimuths.split(",") if a.strip()]
+    except ValueError:
+        raise InputError(f"--azimuths: not a list of numbers: {azimuths!r}") from None
+    x, r = read_particles(npz, frame=frame)
+    try:
+        prof = heap_profile(x, r, pixel_mm=pixel_mm, azimuths_deg=az, base_z=base_z)
+        fit, rec = measure_profile(prof, per_flank=per_flank)
+        n_heap = int(heap_particles(x, r, base_z=base_z).size)
+    except InputError as exc:
+        raise InputError(f"{npz}: {exc}") from None
+    rec = {"path": str(npz), **rec, "n_particles": int(np.isfinite(x).all(axis=1).sum()),
+           "n_heap": n_heap, "pixel_mm": pixel_mm, "azimuths_deg": az}
+    _finish(rec, prof, fit, plot, as_json, npz.name)
 
 
 def register(app: typer.Typer) -> None:
