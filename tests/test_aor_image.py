@@ -219,3 +219,14 @@ def test_given_base_row(tmp_path):
     pp = photo_profile(tmp_path / "a.png", mm_per_px=S, base_row=sc.origin[1])
     assert pp.tilt_deg == 0.0
     assert pp.profile.height_mm == pytest.approx(45.0, abs=1.5 * S)
+
+
+def test_given_tilt_equals_measured(tmp_path):
+    fn = gaussian_profile(45.0, 70.0)
+    save_photo(tmp_path / "t.png", render_photo(fn, small_scene(tilt_deg=3.0, seed=12)))
+    measured = photo_profile(tmp_path / "t.png", mm_per_px=S)
+    given = photo_profile(tmp_path / "t.png", mm_per_px=S, tilt_deg=3.0)
+    assert given.tilt_deg == pytest.approx(3.0)
+    assert given.profile.height_mm == pytest.approx(measured.profile.height_mm, abs=S)
+    assert gaussian_aor(given.profile).angle_deg == pytest.approx(
+        gaussian_aor(measured.profile).angle_deg, abs=0.05)

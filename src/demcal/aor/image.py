@@ -283,14 +283,18 @@ def image_profile(gray: np.ndarray, *, base_diameter_mm: float | None = None,
     if n < 3:
         raise InputError(f"{source}: profile too short to fit: {n} columns")
     inner = slice(int(0.1 * n), max(int(0.9 * n), int(0.1 * n) + 2))
-    if base_row is not None:
-        a, b = float(base_row), 0.0
-    else:
-        a, b = _robust_line(col[inner], bot_row[inner])
+    # Slope: given tilt, none (no correction, or a given horizontal base row), or measured.
     if tilt_deg is not None:
         b = -math.tan(math.radians(tilt_deg))
-    elif not correct_tilt:
+    elif not correct_tilt or base_row is not None:
         b = 0.0
+    else:
+        a, b = _robust_line(col[inner], bot_row[inner])
+    if base_row is not None:
+        # the given row is the base line's height under the heap's centre column
+        a = float(base_row) - b * 0.5 * (col[0] + col[-1])
+    elif tilt_deg is not None or not correct_tilt:
+        a = float(np.median(bot_row[inner] - b * col[inner]))
     theta = math.atan(b)                     # base direction in (col, row) coordinates
     e = (math.cos(theta), math.sin(theta))
     nrm = (math.sin(theta), -math.cos(theta))
