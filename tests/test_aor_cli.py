@@ -4,7 +4,6 @@ ends with one line on stderr and exit code 2."""
 import json
 import subprocess
 import sys
-from pathlib import Path
 
 import imageio.v3 as iio
 import numpy as np

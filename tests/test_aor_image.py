@@ -1,7 +1,6 @@
 """Photos → profile (demcal.aor.image) on synthetic photos whose answer is known."""
 
 import json
-import math
 from pathlib import Path
 
 import imageio.v3 as iio

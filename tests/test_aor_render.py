@@ -1,6 +1,5 @@
 """Simulated heaps → profile (demcal.aor.render), and agreement with photos of them."""
 
-import math
 
 import imageio.v3 as iio
 import numpy as np

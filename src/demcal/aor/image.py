@@ -271,8 +271,9 @@ def image_profile(gray: np.ndarray, *, base_diameter_mm: float | None = None,
                          "(set --threshold, or the heap's tone)")
 
     if base_diameter_mm is not None and (cs.start == 0 or cs.stop == w):
-        raise InputError(f"{source}: the heap runs off the image's {'left' if cs.start == 0 else 'right'}"
-                         " edge, so its base width is not visible: use --mm-per-px")
+        side = "left" if cs.start == 0 else "right"
+        raise InputError(f"{source}: the heap runs off the image's {side} edge, so its base "
+                         "width is not visible: use --mm-per-px")
     col = np.flatnonzero(cols_any).astype(float) + cs.start
     top_row = top[cols_any].astype(float) + rs.start - 0.5     # upper edge of the top pixel
     bot_row = bottom[cols_any].astype(float) + rs.start + 0.5  # lower edge of the bottom pixel

@@ -168,8 +168,8 @@ def silhouette_image(centers: np.ndarray, radii: np.ndarray, *, mm_per_px: float
 
     Pixel ``(row, col)`` is the square centred at horizontal position
     ``(col - col0) · mm_per_px`` and height ``(row0 - row + 1/2) · mm_per_px`` above
-    the base (a pixel is set when its centre lies in a disc), so that the column grid matches :func:`heap_profile`'s for the same
-    pixel size. Returns the image and ``{"col0", "row0", "mm_per_px"}``. The
+    the base (a pixel is set when its centre lies in a disc), so that the column grid
+    matches :func:`heap_profile`'s for the same pixel size. Returns the image and ``{"col0", "row0", "mm_per_px"}``. The
     projection axis passes through the centroid of the heap cluster.
     """
     if not (mm_per_px > 0):

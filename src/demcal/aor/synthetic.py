@@ -23,7 +23,8 @@ from demcal.aor.fit import Profile, gaussian_aor
 from demcal.aor.render import silhouette_image
 
 __all__ = ["Scene", "gaussian_profile", "split_gaussian_profile", "rounded_cone_profile",
-           "render_photo", "sphere_heap", "gaussian_angle_deg", "particle_heap_photo", "known_answer", "save_photo"]
+           "render_photo", "sphere_heap", "gaussian_angle_deg", "particle_heap_photo",
+           "known_answer", "save_photo"]
 
 
 @dataclass
@@ -56,7 +57,7 @@ class Scene:
 
 def gaussian_profile(height_mm: float, w_mm: float, y0_mm: float = 0.0, xc_mm: float = 0.0
                      ) -> Callable[[np.ndarray], np.ndarray]:
-    """``y = y0 + H exp(-2 (x - xc)^2 / w^2)``, i.e. the study's form with ``A = H w sqrt(pi/2)``."""
+    """``y = y0 + H exp(-2 (x - xc)^2 / w^2)``: the study's form with ``A = H w sqrt(pi/2)``."""
     return lambda x: y0_mm + height_mm * np.exp(-2.0 * (np.asarray(x) - xc_mm) ** 2 / w_mm**2)
 
 
@@ -190,7 +191,8 @@ def known_answer(profile_fn, base_diameter_mm: float, mm_per_px: float) -> dict:
     prof = Profile(x, np.clip(profile_fn(np.clip(x, -R, R)), 0.0, None))
     g = gaussian_aor(prof)
     pf = gaussian_aor(prof, per_flank=True)
-    return {"gaussian": {"angle_deg": g.angle_deg, "left_deg": g.left_deg, "right_deg": g.right_deg},
+    return {"gaussian": {"angle_deg": g.angle_deg, "left_deg": g.left_deg,
+                         "right_deg": g.right_deg},
             "per_flank": {"angle_deg": pf.angle_deg, "left_deg": pf.left_deg,
                           "right_deg": pf.right_deg}}
 
