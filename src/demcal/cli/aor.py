@@ -1,4 +1,4 @@
-"""CLI verbs of the AoR area: ``demcal aor image PHOTO...``."""
+"""CLI verbs of the AoR area: ``demcal aor image|profile|particles ...``."""
 
 from __future__ import annotations
 
@@ -11,7 +11,8 @@ import typer
 
 from demcal.errors import InputError
 
-aor_app = typer.Typer(help="Angle of repose from photographs of heaps.", no_args_is_help=True)
+aor_app = typer.Typer(help="Angle of repose of heaps: from photos, profile tables or simulated "
+                                   "particles.", no_args_is_help=True)
 
 
 def _fmt(v, nd=2) -> str:
