@@ -186,7 +186,7 @@ def _moment_guess(x: np.ndarray, y: np.ndarray) -> tuple[float, float, float, fl
     """Initial (y0, A, xc, w) from the profile's moments (σ = w/2 for this peak form)."""
     y0 = float(y.min())
     wts = np.clip(y - y0, 0.0, None)
-    area = float(np.trapezoid(wts, x))
+    area = float(np.sum(0.5 * (wts[1:] + wts[:-1]) * np.diff(x)))   # trapezoid rule
     xc = float(np.sum(wts * x) / np.sum(wts))
     var = float(np.sum(wts * (x - xc) ** 2) / np.sum(wts))
     w = 2.0 * math.sqrt(max(var, 1e-12))

@@ -11,8 +11,9 @@ import typer
 
 from demcal.errors import InputError
 
-aor_app = typer.Typer(help="Angle of repose of heaps: from photos, profile tables or simulated "
-                                   "particles.", no_args_is_help=True)
+aor_app = typer.Typer(
+    help="Angle of repose of heaps: from photos, profile tables or simulated particles.",
+    no_args_is_help=True)
 
 
 def _fmt(v, nd=2) -> str:
