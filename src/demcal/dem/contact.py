@@ -1,0 +1,272 @@
+"""Contact sub-models of EDEM's "Hertz-Mindlin with JKR Cohesion" (DESIGN §3).
+
+Every function here is a plain scalar function of floats (no arrays, no allocation), so
+that the same source compiles with ``numba.njit`` for the CPU loops and could compile
+with ``numba.cuda.jit(device=True)`` for a GPU later. Vectors are passed and returned as
+separate components. Sign convention: a positive normal force is repulsive.
+
+Reduced JKR variables
+---------------------
+With the length L = (πγR*²/E*)^{1/3}, a = L α and δ = (L²/R*) Δ, the JKR relations
+(Johnson, Kendall & Roberts 1971)
+
+    δ = a²/R* - √(4πγa/E*),      F = 4E*a³/(3R*) - 4√(πγE*) a^{3/2}
+
+become the universal curve  Δ = α² - 2√α,  F/(πγR*) = (4/3)α³ - 4α^{3/2}.
+The stable (large-a) branch is the largest root of the quartic
+α⁴ - 2Δα² - 4α + Δ² = 0, solved in closed form (Ferrari) below.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+
+#: Reduced cut-off contact radius α_c = [(9/2)(3/4 - 1/√2)]^{1/3}; a_c = L α_c.
+ALPHA_CUTOFF = (4.5 * (0.75 - 1.0 / math.sqrt(2.0))) ** (1.0 / 3.0)
+#: Reduced cut-off overlap Δ_c = α_c² - 2√α_c (≈ -1.186); δ_c = Δ_c L²/R*.
+DELTA_CUTOFF = ALPHA_CUTOFF**2 - 2.0 * math.sqrt(ALPHA_CUTOFF)
+
+_SQRT_5_6 = math.sqrt(5.0 / 6.0)
+
+
+@numba.njit(cache=True, inline="always")
+def jkr_length(r_eff: float, e_eff: float, surface_energy: float) -> float:
+    """JKR length scale L = (πγR*²/E*)^{1/3}, m."""
+    return (math.pi * surface_energy * r_eff * r_eff / e_eff) ** (1.0 / 3.0)
+
+
+@numba.njit(cache=True)
+def jkr_cutoff(r_eff: float, e_eff: float, surface_energy: float) -> float:
+    """Cut-off overlap δ_c = a_c²/R* - √(4πγa_c/E*) (≤ 0), m; 0 for γ = 0."""
+    if surface_energy <= 0.0:
+        return 0.0
+    ell = jkr_length(r_eff, e_eff, surface_energy)
+    return DELTA_CUTOFF * ell * ell / r_eff
+
+
+@numba.njit(cache=True, inline="always")
+def jkr_reduced_radius(big_delta: float) -> float:
+    """Stable-branch reduced contact radius α(Δ), the largest root of α⁴ - 2Δα² - 4α + Δ² = 0.
+
+    Ferrari: the resolvent cubic of this quartic reduces to y²(y - 2Δ) = 2, which has a
+    single positive root for Δ > -(27/16)^{1/3} (the end of the curve), found by Cardano
+    with the discriminant written without cancellation, D = 1 + 16Δ³/27 (and
+    -Q/2 - √D = (8Δ³/27)²/(-Q/2 + √D)). With s = √(2y)
+    the largest root is α = (s + √(8/s - 4/y²))/2, using 4Δ - 2y = -4/y² (exact on the
+    root) to avoid cancellation when Δ is large.
+    """
+    d3 = big_delta * big_delta * big_delta
+    disc = 1.0 + 16.0 * d3 / 27.0
+    if disc < 0.0:
+        disc = 0.0
+    u3 = 8.0 * d3 / 27.0
+    half_q = 1.0 + u3                       # -Q/2 of the depressed cubic, >= 1/2 here
+    root = math.sqrt(disc)
+    u = half_q + root
+    w = u3 * u3 / u                         # = half_q - root, without cancellation
+    t = math.copysign(abs(u) ** (1.0 / 3.0), u) + math.copysign(abs(w) ** (1.0 / 3.0), w)
+    y = t + 2.0 * big_delta / 3.0
+    s = math.sqrt(2.0 * y)
+    arg = 8.0 / s - 4.0 / (y * y)
+    if arg < 0.0:
+        arg = 0.0
+    return 0.5 * (s + math.sqrt(arg))
+
+
+@numba.njit(cache=True, inline="always")
+def normal_jkr(delta: float, r_eff: float, e_eff: float, surface_energy: float
+               ) -> tuple[float, float, float]:
+    """JKR normal contact: ``(a, F, F_rep)`` at overlap ``delta`` (m).
+
+    a is the stable-branch contact radius (m), F = 4E*a³/(3R*) - 4√(πγE*)a^{3/2} the
+    normal force (N, positive = repulsive) and F_rep = 4E*a³/(3R*) its repulsive part.
+    Out of contact (δ < δ_c; δ ≤ 0 for γ = 0) all three are 0. With γ = 0 this is Hertz:
+    a = √(R*δ), F = F_rep = (4/3)E*√R* δ^{3/2}.
+    """
+    if surface_energy <= 0.0:
+        if delta <= 0.0:
+            return 0.0, 0.0, 0.0
+        a = math.sqrt(r_eff * delta)
+        f = 4.0 * e_eff * a * a * a / (3.0 * r_eff)
+        return a, f, f
+    ell = jkr_length(r_eff, e_eff, surface_energy)
+    scale = ell * ell / r_eff
+    big_delta = delta / scale
+    if big_delta < DELTA_CUTOFF:
+        return 0.0, 0.0, 0.0
+    alpha = jkr_reduced_radius(big_delta)
+    a = ell * alpha
+    f_scale = math.pi * surface_energy * r_eff
+    a3 = alpha * alpha * alpha
+    f_rep = f_scale * (4.0 / 3.0) * a3
+    f = f_rep - f_scale * 4.0 * alpha * math.sqrt(alpha)
+    return a, f, f_rep
+
+
+@numba.njit(cache=True, inline="always")
+def damping_coefficient(beta: float, stiffness: float, m_eff: float) -> float:
+    """EDEM damping coefficient c = -2√(5/6) β √(S m*) ≥ 0, N·s/m (force = -c v).
+
+    β = ln e / √(ln² e + π²); S is S_n = 2E*a (normal) or S_t = 8G*a (tangential). With
+    γ = 0 a binary impact rebounds with exactly e.
+    """
+    return -2.0 * _SQRT_5_6 * beta * math.sqrt(stiffness * m_eff)
+
+
+@numba.njit(cache=True, inline="always")
+def tangential_mindlin(xix: float, xiy: float, xiz: float,
+                       nx: float, ny: float, nz: float,
+                       vtx: float, vty: float, vtz: float,
+                       s_t: float, c_t: float, limit: float, dt: float
+                       ) -> tuple[float, float, float, float, float, float]:
+    """Mindlin no-slip tangential force with history and the Coulomb limit.
+
+    ``xi`` is the stored tangential spring (m), ``n`` the contact normal, ``v_t`` the
+    tangential relative velocity (m/s), ``s_t = 8G*a`` (N/m), ``c_t`` the damping
+    coefficient, ``limit = μ_s F_rep`` (N). The spring is first rotated into the current
+    tangent plane keeping its length, then advanced by v_t dt; the force is
+    F_t = s_t ξ + c_t v_t, and if |F_t| > limit it is scaled to the limit and ξ reset so
+    that the spring force alone equals it (sliding). Returns ``(F_t, ξ_new)`` components.
+    """
+    # rotate the spring into the tangent plane, keeping its length
+    old2 = xix * xix + xiy * xiy + xiz * xiz
+    dot = xix * nx + xiy * ny + xiz * nz
+    xix -= dot * nx
+    xiy -= dot * ny
+    xiz -= dot * nz
+    new2 = xix * xix + xiy * xiy + xiz * xiz
+    if new2 > 0.0:
+        k = math.sqrt(old2 / new2)
+        xix *= k
+        xiy *= k
+        xiz *= k
+    xix += vtx * dt
+    xiy += vty * dt
+    xiz += vtz * dt
+    fx = s_t * xix + c_t * vtx
+    fy = s_t * xiy + c_t * vty
+    fz = s_t * xiz + c_t * vtz
+    f2 = fx * fx + fy * fy + fz * fz
+    if f2 > limit * limit:
+        if f2 > 0.0:
+            k = limit / math.sqrt(f2)
+        else:
+            k = 0.0
+        fx *= k
+        fy *= k
+        fz *= k
+        if s_t > 0.0:
+            xix = fx / s_t
+            xiy = fy / s_t
+            xiz = fz / s_t
+        else:
+            xix = 0.0
+            xiy = 0.0
+            xiz = 0.0
+    return fx, fy, fz, xix, xiy, xiz
+
+
+@numba.njit(cache=True, inline="always")
+def rolling_type_a(rolling_friction: float, f_rep: float, radius: float) -> float:
+    """EDEM standard rolling friction (type A): torque magnitude μ_r F_rep R_i, N·m.
+
+    The torque on body i is -μ_r F_rep R_i ω̂_i (its own angular velocity direction); the
+    caller applies it along -ω̂_i and clamps it so that it cannot reverse the spin.
+    """
+    return rolling_friction * f_rep * radius
+
+
+@numba.njit(cache=True, inline="always")
+def rolling_type_c(mx: float, my: float, mz: float,
+                   nx: float, ny: float, nz: float,
+                   wrx: float, wry: float, wrz: float,
+                   k_r: float, m_max: float, c_r: float, dt: float
+                   ) -> tuple[float, float, float, float, float, float]:
+    """Elastic-plastic spring-dashpot rolling resistance (type C, EPSD; Ai et al. 2011).
+
+    ``m`` is the stored spring torque (N·m), ``w_r = ω_i - ω_j`` the relative angular
+    velocity, ``k_r = 2.25 S_n μ_r² R*²`` the rolling stiffness (N·m/rad), ``m_max =
+    μ_r R* F_rep`` its cap and ``c_r`` the viscous coefficient (N·m·s). Only rolling (the
+    tangential part of w_r) is resisted. The spring is rotated into the tangent plane,
+    advanced by -k_r w_r dt and capped at m_max; the dashpot -c_r w_r acts only while the
+    spring is below the cap (Ai et al.'s f = 0 at full mobilisation). Returns the torque on
+    body i (body j gets its negative) and the new spring.
+    """
+    wn = wrx * nx + wry * ny + wrz * nz
+    wrx -= wn * nx
+    wry -= wn * ny
+    wrz -= wn * nz
+    old2 = mx * mx + my * my + mz * mz
+    dot = mx * nx + my * ny + mz * nz
+    mx -= dot * nx
+    my -= dot * ny
+    mz -= dot * nz
+    new2 = mx * mx + my * my + mz * mz
+    if new2 > 0.0:
+        k = math.sqrt(old2 / new2)
+        mx *= k
+        my *= k
+        mz *= k
+    mx -= k_r * wrx * dt
+    my -= k_r * wry * dt
+    mz -= k_r * wrz * dt
+    m2 = mx * mx + my * my + mz * mz
+    if m2 > m_max * m_max:
+        k = m_max / math.sqrt(m2) if m2 > 0.0 else 0.0
+        mx *= k
+        my *= k
+        mz *= k
+        return mx, my, mz, mx, my, mz
+    return mx - c_r * wrx, my - c_r * wry, mz - c_r * wrz, mx, my, mz
+
+
+@numba.njit(cache=True, inline="always")
+def contact(delta: float, nx: float, ny: float, nz: float,
+            vx: float, vy: float, vz: float,
+            wrx: float, wry: float, wrz: float,
+            xix: float, xiy: float, xiz: float,
+            mrx: float, mry: float, mrz: float,
+            r_eff: float, m_eff: float, i_roll: float,
+            e_eff: float, g_eff: float, beta: float,
+            mu_s: float, mu_r: float, surface_energy: float,
+            rolling_model: int, rolling_damping: float, dt: float):
+    """The full Hertz-Mindlin + JKR contact of bodies i and j (composition of the above).
+
+    ``n`` is the unit normal from i towards j, ``v`` the velocity of j's surface point
+    relative to i's at the contact (rotation included), ``w_r = ω_i - ω_j``. Returns
+    ``(in_contact, F_n, F_t(3), ξ(3), M_c(3), m_r(3), T_a)``: F_n the normal force
+    (repulsive positive, damping included: the force on i is -F_n n + F_t), the tangential
+    force on i, the new spring, the type-C rolling torque on i (j gets -M_c) and its spring,
+    and the type-A torque magnitude per unit radius μ_r F_rep (the caller multiplies by
+    its own R and applies it along -ω̂).
+    """
+    a, f_el, f_rep = normal_jkr(delta, r_eff, e_eff, surface_energy)
+    if a <= 0.0:
+        return (False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+                0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    vn = vx * nx + vy * ny + vz * nz
+    vtx = vx - vn * nx
+    vty = vy - vn * ny
+    vtz = vz - vn * nz
+    s_n = 2.0 * e_eff * a
+    c_n = damping_coefficient(beta, s_n, m_eff)
+    f_n = f_el - c_n * vn
+    s_t = 8.0 * g_eff * a
+    c_t = damping_coefficient(beta, s_t, m_eff)
+    ftx, fty, ftz, xix, xiy, xiz = tangential_mindlin(
+        xix, xiy, xiz, nx, ny, nz, vtx, vty, vtz, s_t, c_t, mu_s * f_rep, dt)
+    mcx = 0.0
+    mcy = 0.0
+    mcz = 0.0
+    t_a = 0.0
+    if mu_r > 0.0:
+        if rolling_model == 0:
+            t_a = mu_r * f_rep
+        else:
+            k_r = 2.25 * s_n * mu_r * mu_r * r_eff * r_eff
+            c_r = rolling_damping * 2.0 * math.sqrt(i_roll * k_r)
+            mcx, mcy, mcz, mrx, mry, mrz = rolling_type_c(
+                mrx, mry, mrz, nx, ny, nz, wrx, wry, wrz, k_r, mu_r * r_eff * f_rep, c_r, dt)
+    return (True, f_n, ftx, fty, ftz, xix, xiy, xiz, mcx, mcy, mcz, mrx, mry, mrz, t_a)

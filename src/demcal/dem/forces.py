@@ -1,0 +1,224 @@
+"""Force loops: a flat, race-free loop over candidate pairs, then a per-particle gather.
+
+Pass 1 (:func:`pair_forces`, parallel over pairs) evaluates every particle pair once and
+stores its results per pair: the force on i (3), n × F_t (3; the torque of the tangential
+force on i is R_i n × F_t and on j R_j n × F_t), the type-C rolling torque on i (3; j gets
+its negative) and the type-A rolling magnitude μ_r F_rep (1). No two iterations write to
+the same place.
+
+Pass 2 (:func:`gather`, parallel over particles) sums, for each particle, its pairs as
+first member (a contiguous CSR range) and as second member (through the reverse CSR
+index), evaluates its wall contacts (each particle owns its wall candidates, so this is
+race-free too), applies gravity and type-A rolling friction, and finishes the
+velocity-Verlet step with the second half kick.
+
+Material table ``table[mi, mj, :]`` (both orders filled): E*, G*, β, μ_s, μ_r, γ, defined.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+from numba import prange
+
+from demcal.dem.contact import contact
+from demcal.dem.walls import wall_distance
+
+T_E, T_G, T_BETA, T_MUS, T_MUR, T_GAMMA, T_DEFINED = range(7)
+N_TABLE = 7
+ROLLING_MODELS = {"A": 0, "C": 1}
+
+
+@numba.njit(cache=True, parallel=True, error_model="numpy")
+def pair_forces(x, v, w, radius, mass, inertia, mat, table, pi, pj, hist,
+                out_f, out_c, out_m, out_a, rolling_model, rolling_damping, dt):
+    """Evaluate every candidate pair once; results per pair (see module docstring)."""
+    for k in prange(pi.shape[0]):
+        i = pi[k]
+        j = pj[k]
+        dx = x[j, 0] - x[i, 0]
+        dy = x[j, 1] - x[i, 1]
+        dz = x[j, 2] - x[i, 2]
+        d = math.sqrt(dx * dx + dy * dy + dz * dz)
+        ri = radius[i]
+        rj = radius[j]
+        delta = ri + rj - d
+        mi = mat[i]
+        mj = mat[j]
+        gamma = table[mi, mj, T_GAMMA]
+        touch = False
+        if d > 0.0 and (delta >= 0.0 or gamma > 0.0):
+            r_eff = ri * rj / (ri + rj)
+            inv = 1.0 / d
+            nx = dx * inv
+            ny = dy * inv
+            nz = dz * inv
+            # velocity of j's surface point relative to i's: v_j - v_i - (R_i ω_i + R_j ω_j) × n
+            ox = ri * w[i, 0] + rj * w[j, 0]
+            oy = ri * w[i, 1] + rj * w[j, 1]
+            oz = ri * w[i, 2] + rj * w[j, 2]
+            vx = v[j, 0] - v[i, 0] - (oy * nz - oz * ny)
+            vy = v[j, 1] - v[i, 1] - (oz * nx - ox * nz)
+            vz = v[j, 2] - v[i, 2] - (ox * ny - oy * nx)
+            m_eff = mass[i] * mass[j] / (mass[i] + mass[j])
+            i_roll = 0.0
+            if rolling_model == 1:
+                i_roll = 1.0 / (1.0 / (inertia[i] + mass[i] * ri * ri)
+                                + 1.0 / (inertia[j] + mass[j] * rj * rj))
+            (touch, f_n, ftx, fty, ftz, xix, xiy, xiz,
+             mcx, mcy, mcz, mrx, mry, mrz, t_a) = contact(
+                delta, nx, ny, nz, vx, vy, vz,
+                w[i, 0] - w[j, 0], w[i, 1] - w[j, 1], w[i, 2] - w[j, 2],
+                hist[k, 0], hist[k, 1], hist[k, 2], hist[k, 3], hist[k, 4], hist[k, 5],
+                r_eff, m_eff, i_roll,
+                table[mi, mj, T_E], table[mi, mj, T_G], table[mi, mj, T_BETA],
+                table[mi, mj, T_MUS], table[mi, mj, T_MUR], gamma,
+                rolling_model, rolling_damping, dt)
+            if touch:
+                hist[k, 0] = xix
+                hist[k, 1] = xiy
+                hist[k, 2] = xiz
+                hist[k, 3] = mrx
+                hist[k, 4] = mry
+                hist[k, 5] = mrz
+                out_f[k, 0] = ftx - f_n * nx
+                out_f[k, 1] = fty - f_n * ny
+                out_f[k, 2] = ftz - f_n * nz
+                out_c[k, 0] = ny * ftz - nz * fty
+                out_c[k, 1] = nz * ftx - nx * ftz
+                out_c[k, 2] = nx * fty - ny * ftx
+                out_m[k, 0] = mcx
+                out_m[k, 1] = mcy
+                out_m[k, 2] = mcz
+                out_a[k] = t_a
+        if not touch:
+            for h in range(hist.shape[1]):
+                hist[k, h] = 0.0
+            for h in range(3):
+                out_f[k, h] = 0.0
+                out_c[k, h] = 0.0
+                out_m[k, h] = 0.0
+            out_a[k] = 0.0
+
+
+@numba.njit(cache=True, parallel=True, error_model="numpy")
+def gather(x, v, w, acc, alpha, radius, mass, inertia, mat, fixed, active, table, gravity,
+           start, rev_start, rev, out_f, out_c, out_m, out_a,
+           w_start, w_elem, w_hist, w_kind, w_params, w_mat,
+           rolling_model, rolling_damping, dt, kick):
+    """Sum forces and torques per particle, add walls, gravity and type-A rolling; kick.
+
+    Writes the new accelerations ``acc``, ``alpha`` and then adds ``kick`` × them to ``v``
+    and ``w`` (``kick`` = dt/2: the second half kick of velocity-Verlet; 0 for the first
+    force evaluation of a run). Fixed particles get zero acceleration.
+    """
+    for i in prange(x.shape[0]):
+        if not active[i]:
+            continue
+        if fixed[i]:
+            for h in range(3):
+                acc[i, h] = 0.0
+                alpha[i, h] = 0.0
+        ri = radius[i]
+        fx = 0.0
+        fy = 0.0
+        fz = 0.0
+        tx = 0.0
+        ty = 0.0
+        tz = 0.0
+        ta = 0.0
+        for k in range(start[i], start[i + 1]):
+            fx += out_f[k, 0]
+            fy += out_f[k, 1]
+            fz += out_f[k, 2]
+            tx += ri * out_c[k, 0] + out_m[k, 0]
+            ty += ri * out_c[k, 1] + out_m[k, 1]
+            tz += ri * out_c[k, 2] + out_m[k, 2]
+            ta += out_a[k]
+        for q in range(rev_start[i], rev_start[i + 1]):
+            k = rev[q]
+            fx -= out_f[k, 0]
+            fy -= out_f[k, 1]
+            fz -= out_f[k, 2]
+            tx += ri * out_c[k, 0] - out_m[k, 0]
+            ty += ri * out_c[k, 1] - out_m[k, 1]
+            tz += ri * out_c[k, 2] - out_m[k, 2]
+            ta += out_a[k]
+        mi = mat[i]
+        for q in range(w_start[i], w_start[i + 1]):
+            e = w_elem[q]
+            dist, wnx, wny, wnz = wall_distance(w_kind[e], w_params[e], x[i, 0], x[i, 1], x[i, 2])
+            me = w_mat[e]
+            gamma = table[mi, me, T_GAMMA]
+            delta = ri - dist
+            touch = False
+            if delta >= 0.0 or gamma > 0.0:
+                # normal from the particle towards the wall
+                nx = -wnx
+                ny = -wny
+                nz = -wnz
+                ox = ri * w[i, 0]
+                oy = ri * w[i, 1]
+                oz = ri * w[i, 2]
+                vx = -v[i, 0] - (oy * nz - oz * ny)
+                vy = -v[i, 1] - (oz * nx - ox * nz)
+                vz = -v[i, 2] - (ox * ny - oy * nx)
+                i_roll = inertia[i] + mass[i] * ri * ri
+                (touch, f_n, ftx, fty, ftz, xix, xiy, xiz,
+                 mcx, mcy, mcz, mrx, mry, mrz, t_a) = contact(
+                    delta, nx, ny, nz, vx, vy, vz, w[i, 0], w[i, 1], w[i, 2],
+                    w_hist[q, 0], w_hist[q, 1], w_hist[q, 2],
+                    w_hist[q, 3], w_hist[q, 4], w_hist[q, 5],
+                    ri, mass[i], i_roll,
+                    table[mi, me, T_E], table[mi, me, T_G], table[mi, me, T_BETA],
+                    table[mi, me, T_MUS], table[mi, me, T_MUR], gamma,
+                    rolling_model, rolling_damping, dt)
+                if touch:
+                    w_hist[q, 0] = xix
+                    w_hist[q, 1] = xiy
+                    w_hist[q, 2] = xiz
+                    w_hist[q, 3] = mrx
+                    w_hist[q, 4] = mry
+                    w_hist[q, 5] = mrz
+                    fx += ftx - f_n * nx
+                    fy += fty - f_n * ny
+                    fz += ftz - f_n * nz
+                    tx += ri * (ny * ftz - nz * fty) + mcx
+                    ty += ri * (nz * ftx - nx * ftz) + mcy
+                    tz += ri * (nx * fty - ny * ftx) + mcz
+                    ta += t_a
+            if not touch:
+                for h in range(w_hist.shape[1]):
+                    w_hist[q, h] = 0.0
+        if fixed[i]:
+            continue
+        if ta > 0.0:
+            # type A: -μ_r F_rep R_i ω̂_i summed over the contacts, clamped so that over one
+            # step it can at most stop the spin, never reverse it
+            wn = math.sqrt(w[i, 0] * w[i, 0] + w[i, 1] * w[i, 1] + w[i, 2] * w[i, 2])
+            if wn > 0.0:
+                mag = ta * ri
+                cap = inertia[i] * wn / dt
+                if mag > cap:
+                    mag = cap
+                tx -= mag * w[i, 0] / wn
+                ty -= mag * w[i, 1] / wn
+                tz -= mag * w[i, 2] / wn
+        m = mass[i]
+        inv_i = 1.0 / inertia[i]
+        acc[i, 0] = fx / m + gravity[0]
+        acc[i, 1] = fy / m + gravity[1]
+        acc[i, 2] = fz / m + gravity[2]
+        alpha[i, 0] = tx * inv_i
+        alpha[i, 1] = ty * inv_i
+        alpha[i, 2] = tz * inv_i
+        for h in range(3):
+            v[i, h] += kick * acc[i, h]
+            w[i, h] += kick * alpha[i, h]
+
+
+def material_table(n_materials: int) -> np.ndarray:
+    """An empty (undefined) material-pair table of shape (M, M, N_TABLE)."""
+    return np.zeros((n_materials, n_materials, N_TABLE))

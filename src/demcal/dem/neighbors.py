@@ -1,0 +1,224 @@
+"""Neighbour search: cell list with a skin; contact history carried across rebuilds.
+
+Candidate particle pairs are those whose surfaces are closer than the JKR reach |δ_c| plus
+a skin; the list is rebuilt when some particle has moved more than half the skin since the
+last build (then no pair can have come into range unseen). The list is a *half* list (each
+pair once, i < j) in CSR form ordered by i, with a second, reverse CSR index by j so that a
+per-particle gather can find the pairs where the particle is the second member without
+atomics. Particle–wall-element candidates (distance < r + |δ_c| + skin) are found at the
+same rebuilds, as a CSR list per particle.
+
+History (tangential spring and rolling spring, 6 floats per contact) of a pair that is
+still a candidate after a rebuild is copied over; a pair that dropped out has, by
+construction, been out of contact for at least the skin and has no history worth keeping.
+
+All loops over particles run in parallel (numba ``prange``) in two passes (count, then
+fill), so no thread ever writes where another does.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+from numba import prange
+
+from demcal.dem.walls import wall_distance
+
+#: Number of history floats per contact: tangential spring ξ (3), rolling spring (3).
+N_HISTORY = 6
+
+
+@numba.njit(cache=True)
+def bin_particles(x, active, lo, cell_size, dims):
+    """Counting sort of the active particles into cells.
+
+    Returns ``(cell_of, cell_start, cell_items)``: the cell of every particle (-1 if
+    inactive), the CSR start of every cell (ncell + 1) and the particle ids by cell.
+    """
+    n = x.shape[0]
+    nx, ny, nz = dims[0], dims[1], dims[2]
+    ncell = nx * ny * nz
+    cell_of = np.full(n, -1, np.int64)
+    counts = np.zeros(ncell + 1, np.int64)
+    for i in range(n):
+        if not active[i]:
+            continue
+        cx = min(max(int((x[i, 0] - lo[0]) / cell_size), 0), nx - 1)
+        cy = min(max(int((x[i, 1] - lo[1]) / cell_size), 0), ny - 1)
+        cz = min(max(int((x[i, 2] - lo[2]) / cell_size), 0), nz - 1)
+        c = (cz * ny + cy) * nx + cx
+        cell_of[i] = c
+        counts[c + 1] += 1
+    for c in range(ncell):
+        counts[c + 1] += counts[c]
+    cell_start = counts.copy()
+    items = np.empty(counts[ncell], np.int64)
+    fill = counts[:ncell].copy()
+    for i in range(n):
+        c = cell_of[i]
+        if c >= 0:
+            items[fill[c]] = i
+            fill[c] += 1
+    return cell_of, cell_start, items
+
+
+@numba.njit(cache=True, parallel=True, error_model="numpy")
+def build_pairs(x, radius, active, lo, cell_size, dims, reach,
+                old_start, old_j, old_hist):
+    """Half list of candidate pairs (i < j, surface gap < ``reach``) and carried history.
+
+    ``reach`` = largest |δ_c| + skin (m). ``old_start`` (N + 1), ``old_j``, ``old_hist``
+    (P_old, N_HISTORY) are the previous list. Returns ``(start, pi, pj, hist)``.
+    """
+    n = x.shape[0]
+    cell_of, cell_start, items = bin_particles(x, active, lo, cell_size, dims)
+    nx, ny, nz = dims[0], dims[1], dims[2]
+    counts = np.zeros(n + 1, np.int64)
+    for sweep in range(2):
+        if sweep == 1:
+            for i in range(n):
+                counts[i + 1] += counts[i]
+            n_pairs = counts[n]
+            pi = np.empty(n_pairs, np.int64)
+            pj = np.empty(n_pairs, np.int64)
+            hist = np.zeros((n_pairs, old_hist.shape[1]), np.float64)
+        else:
+            pi = np.empty(0, np.int64)
+            pj = np.empty(0, np.int64)
+            hist = np.zeros((0, old_hist.shape[1]), np.float64)
+        for i in prange(n):
+            c = cell_of[i]
+            if c < 0:
+                continue
+            cx = c % nx
+            cy = (c // nx) % ny
+            cz = c // (nx * ny)
+            xi0 = x[i, 0]
+            xi1 = x[i, 1]
+            xi2 = x[i, 2]
+            ri = radius[i]
+            found = 0
+            pos = counts[i] if sweep == 1 else 0
+            for dz in range(-1, 2):
+                zz = cz + dz
+                if zz < 0 or zz >= nz:
+                    continue
+                for dy in range(-1, 2):
+                    yy = cy + dy
+                    if yy < 0 or yy >= ny:
+                        continue
+                    for dx in range(-1, 2):
+                        xx = cx + dx
+                        if xx < 0 or xx >= nx:
+                            continue
+                        cc = (zz * ny + yy) * nx + xx
+                        for q in range(cell_start[cc], cell_start[cc + 1]):
+                            j = items[q]
+                            if j <= i:
+                                continue
+                            d0 = x[j, 0] - xi0
+                            d1 = x[j, 1] - xi1
+                            d2 = x[j, 2] - xi2
+                            cut = ri + radius[j] + reach
+                            if d0 * d0 + d1 * d1 + d2 * d2 < cut * cut:
+                                if sweep == 0:
+                                    found += 1
+                                else:
+                                    pi[pos] = i
+                                    pj[pos] = j
+                                    for k in range(old_start[i], old_start[i + 1]):
+                                        if old_j[k] == j:
+                                            for h in range(old_hist.shape[1]):
+                                                hist[pos, h] = old_hist[k, h]
+                                            break
+                                    pos += 1
+            if sweep == 0:
+                counts[i + 1] = found
+    return counts, pi, pj, hist
+
+
+@numba.njit(cache=True)
+def reverse_index(n, pj):
+    """CSR index of the pairs by their second member: ``(rev_start (n + 1), rev_pairs)``."""
+    rev_start = np.zeros(n + 1, np.int64)
+    for k in range(pj.shape[0]):
+        rev_start[pj[k] + 1] += 1
+    for i in range(n):
+        rev_start[i + 1] += rev_start[i]
+    fill = rev_start[:n].copy()
+    rev = np.empty(pj.shape[0], np.int64)
+    for k in range(pj.shape[0]):
+        j = pj[k]
+        rev[fill[j]] = k
+        fill[j] += 1
+    return rev_start, rev
+
+
+@numba.njit(cache=True, parallel=True, error_model="numpy")
+def build_wall_pairs(x, radius, active, kind, params, bounds, reach,
+                     old_start, old_e, old_hist):
+    """Particle–wall-element candidates (distance < r + ``reach``), CSR by particle.
+
+    A plane's signed distance counts too: a particle behind a plane but within its own
+    radius of it (tunnelled through) is kept as a candidate, to be pushed back.
+    Returns ``(start, elem, hist)``.
+    """
+    n = x.shape[0]
+    n_el = kind.shape[0]
+    counts = np.zeros(n + 1, np.int64)
+    for sweep in range(2):
+        if sweep == 1:
+            for i in range(n):
+                counts[i + 1] += counts[i]
+            elem = np.empty(counts[n], np.int64)
+            hist = np.zeros((counts[n], old_hist.shape[1]), np.float64)
+        else:
+            elem = np.empty(0, np.int64)
+            hist = np.zeros((0, old_hist.shape[1]), np.float64)
+        for i in prange(n):
+            if not active[i]:
+                continue
+            r = radius[i]
+            lim = r + reach
+            found = 0
+            pos = counts[i] if sweep == 1 else 0
+            for e in range(n_el):
+                if (x[i, 0] < bounds[e, 0] - lim or x[i, 0] > bounds[e, 3] + lim
+                        or x[i, 1] < bounds[e, 1] - lim or x[i, 1] > bounds[e, 4] + lim
+                        or x[i, 2] < bounds[e, 2] - lim or x[i, 2] > bounds[e, 5] + lim):
+                    continue
+                dist, _, _, _ = wall_distance(kind[e], params[e], x[i, 0], x[i, 1], x[i, 2])
+                if dist < lim and dist > -r:
+                    if sweep == 0:
+                        found += 1
+                    else:
+                        elem[pos] = e
+                        for k in range(old_start[i], old_start[i + 1]):
+                            if old_e[k] == e:
+                                for h in range(old_hist.shape[1]):
+                                    hist[pos, h] = old_hist[k, h]
+                                break
+                        pos += 1
+            if sweep == 0:
+                counts[i + 1] = found
+    return counts, elem, hist
+
+
+def grid_for(x: np.ndarray, active: np.ndarray, cell_min: float, max_cells: int):
+    """Cell grid over the active particles' bounding box: ``(lo, cell_size, dims)``.
+
+    The cell is at least ``cell_min`` (the largest pair cut-off) and grown so that the
+    grid has at most ``max_cells`` cells (particles scattered far apart).
+    """
+    pts = x[active]
+    if len(pts) == 0:
+        return np.zeros(3), float(cell_min), np.ones(3, np.int64)
+    lo = pts.min(axis=0)
+    span = np.maximum(pts.max(axis=0) - lo, 0.0)
+    size = float(cell_min)
+    while True:
+        dims = np.maximum(np.floor(span / size).astype(np.int64) + 1, 1)
+        if int(np.prod(dims)) <= max_cells:
+            break
+        size *= 1.26
+    return lo.astype(np.float64), size, dims.astype(np.int64)

@@ -1,0 +1,673 @@
+"""The DEM simulation: state arrays, the run loop, outputs, checkpoints and the blow-up guard.
+
+A :class:`Simulation` is built from plain Python objects (materials, interaction pairs, a
+:class:`ParticleSet`, walls); :mod:`demcal.config.scene` builds one from a scene file.
+State lives in flat arrays indexed by particle id (stable over the run: a particle that
+leaves the domain box is marked inactive, not moved). One step is
+
+1. :func:`~demcal.dem.integrate.drift` — half kick and drift, plus the run's watch values;
+2. a neighbour rebuild when a particle has moved more than half the skin (or one left);
+3. :func:`~demcal.dem.forces.pair_forces` — every candidate pair once;
+4. :func:`~demcal.dem.forces.gather` — per-particle sums, walls, gravity, second half kick.
+
+All kernels are deterministic (no atomics, fixed summation order), so a run restarted from
+a checkpoint continues bit for bit as the uninterrupted run.
+"""
+
+from __future__ import annotations
+
+import math
+import time as _time
+import warnings
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numba
+import numpy as np
+
+from demcal.dem import io as dem_io
+from demcal.dem.contact import jkr_cutoff
+from demcal.dem.forces import (
+    N_TABLE, ROLLING_MODELS, T_BETA, T_DEFINED, T_E, T_G, T_GAMMA, T_MUR, T_MUS,
+    gather, pair_forces,
+)
+from demcal.dem.integrate import drift
+from demcal.dem.materials import (
+    InteractionPair, Material, damping_beta, effective_radius, effective_shear_modulus,
+    effective_youngs_modulus, hertz_contact_time, rayleigh_time_step,
+)
+from demcal.dem.neighbors import (
+    N_HISTORY, build_pairs, build_wall_pairs, grid_for, reverse_index,
+)
+from demcal.dem.walls import WallArrays, pack_walls
+from demcal.errors import InputError, SimulationError
+
+__all__ = ["ParticleSet", "RunResult", "Simulation"]
+
+CHECKPOINT_VERSION = 1
+#: Below this many particles the kernels run on one thread (parallel start-up costs more).
+PARALLEL_MIN_PARTICLES = 4000
+
+
+@dataclass
+class ParticleSet:
+    """Spheres to simulate.
+
+    position (N, 3) m; radius (N,) m; material: one name for all or one per particle;
+    velocity, angular_velocity (N, 3) m/s, rad/s (default 0); fixed (N,) bool (default
+    False): a fixed particle does not move but pushes the others.
+    """
+
+    position: np.ndarray
+    radius: np.ndarray
+    material: str | Sequence[str]
+    velocity: np.ndarray | None = None
+    angular_velocity: np.ndarray | None = None
+    fixed: np.ndarray | None = None
+
+
+@dataclass
+class RunResult:
+    """What :meth:`Simulation.run` did."""
+
+    steps: int
+    simulated_time_s: float
+    wall_time_s: float
+    stopped_because: str                     # "t_end" or "stop_when"
+    n_particles: int
+    n_removed: int
+
+
+def _vec_array(a, n: int, what: str) -> np.ndarray:
+    if a is None:
+        return np.zeros((n, 3))
+    arr = np.array(a, dtype=np.float64)
+    if arr.shape == (3,) and n != 3:
+        arr = np.tile(arr, (n, 1))
+    if arr.shape != (n, 3):
+        raise InputError(f"particles: {what} must have shape ({n}, 3), got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise InputError(f"particles: {what} has non-finite values")
+    return np.ascontiguousarray(arr)
+
+
+class Simulation:
+    """A DEM run of spheres and static walls with EDEM's Hertz-Mindlin + JKR contact model.
+
+    Parameters
+    ----------
+    materials : sequence of Material
+        All materials of particles and walls.
+    interactions : sequence of InteractionPair
+        One per pair of materials that can touch (particle–particle, particle–wall).
+    particles : ParticleSet
+    walls : sequence of walls from :mod:`demcal.dem.walls`
+    dt : float, optional
+        Time step, s; must not exceed the Rayleigh step of the smallest particle.
+    dt_rayleigh_fraction : float
+        Used when ``dt`` is None: dt = fraction × Rayleigh step (default 0.1).
+    gravity : (3,) m/s²
+    rolling_model : "A" or "C"
+        EDEM's standard rolling friction (type A) or the EPSD model (type C).
+    domain_min, domain_max : (3,) m, optional
+        Particles leaving this box are removed (and counted).
+    skin : float, optional
+        Neighbour-list skin, m (default a quarter of the smallest radius).
+    rolling_damping : float
+        Viscous damping ratio η_r of the type-C model (Ai et al. 2011), default 0.3.
+    max_impact_speed : float, optional
+        Largest expected impact speed for the contact-time check (default: the largest
+        initial speed plus the free-fall speed over the particles' height span).
+    speed_limit : float, optional
+        A particle faster than this (m/s) stops the run (default: half the smallest radius
+        per step, beyond which contacts cannot be resolved).
+    """
+
+    def __init__(self, materials: Sequence[Material], interactions: Sequence[InteractionPair],
+                 particles: ParticleSet, walls: Sequence = (), *,
+                 dt: float | None = None, dt_rayleigh_fraction: float = 0.1,
+                 gravity=(0.0, 0.0, -9.81), rolling_model: str = "A",
+                 domain_min=None, domain_max=None, skin: float | None = None,
+                 rolling_damping: float = 0.3, max_impact_speed: float | None = None,
+                 speed_limit: float | None = None):
+        self.materials = list(materials)
+        self.interactions = list(interactions)
+        names = [m.name for m in self.materials]
+        if not self.materials:
+            raise InputError("no materials given")
+        if len(set(names)) != len(names):
+            dup = next(n for n in names if names.count(n) > 1)
+            raise InputError(f"material {dup!r} defined twice")
+        self._mat_index = {n: k for k, n in enumerate(names)}
+        if rolling_model not in ROLLING_MODELS:
+            raise InputError(f"rolling_model must be 'A' or 'C', got {rolling_model!r}")
+        self.rolling_model = rolling_model
+        if not (math.isfinite(rolling_damping) and rolling_damping >= 0):
+            raise InputError(f"rolling_damping must be >= 0, got {rolling_damping}")
+        self.rolling_damping = float(rolling_damping)
+        g = np.array(gravity, dtype=np.float64)
+        if g.shape != (3,) or not np.all(np.isfinite(g)):
+            raise InputError(f"gravity must be three finite numbers, got {gravity!r}")
+        self.gravity = g
+
+        # particles
+        pos = np.array(particles.position, dtype=np.float64)
+        if pos.ndim != 2 or pos.shape[1] != 3:
+            raise InputError(f"particles: position must have shape (N, 3), got {pos.shape}")
+        n = pos.shape[0]
+        if n == 0:
+            raise InputError("particles: none given")
+        if not np.all(np.isfinite(pos)):
+            raise InputError("particles: position has non-finite values")
+        rad = np.array(particles.radius, dtype=np.float64).reshape(-1)
+        if rad.shape == (1,) and n != 1:
+            rad = np.full(n, rad[0])
+        if rad.shape != (n,):
+            raise InputError(f"particles: radius must have {n} values, got {rad.shape[0]}")
+        if not np.all(np.isfinite(rad) & (rad > 0)):
+            raise InputError(f"particles: radius must be positive, got {rad[~(rad > 0)][0]}")
+        if isinstance(particles.material, str):
+            pmat_names = [particles.material] * n
+        else:
+            pmat_names = list(particles.material)
+            if len(pmat_names) != n:
+                raise InputError(f"particles: material must be one name or {n} names")
+        for nm in set(pmat_names):
+            if nm not in self._mat_index:
+                raise InputError(f"particles: unknown material {nm!r}")
+        mat = np.array([self._mat_index[nm] for nm in pmat_names], dtype=np.int64)
+        fixed = (np.zeros(n, bool) if particles.fixed is None
+                 else np.array(particles.fixed, dtype=bool).reshape(-1))
+        if fixed.shape != (n,):
+            raise InputError(f"particles: fixed must have {n} values")
+        vel = _vec_array(particles.velocity, n, "velocity")
+        omg = _vec_array(particles.angular_velocity, n, "angular_velocity")
+        vel[fixed] = 0.0
+        omg[fixed] = 0.0
+
+        # walls
+        self._walls = list(walls)
+        wa = pack_walls(self._walls, self._mat_index)
+
+        # interaction table; every pair that can touch must be given
+        table = self._build_table()
+        pmats = sorted(set(mat.tolist()))
+        wmats = sorted(set(wa.material.tolist()))
+        for a_i, a in enumerate(pmats):
+            for b in pmats[a_i:] + wmats:
+                if table[a, b, T_DEFINED] == 0.0:
+                    raise InputError(
+                        f"missing interaction pair [{names[a]!r}, {names[b]!r}]")
+
+        # time step
+        t_r = min(rayleigh_time_step(float(rad[mat == m].min()), self.materials[m].density,
+                                     self.materials[m].shear_modulus, self.materials[m].poisson)
+                  for m in pmats)
+        self.rayleigh_time_step = t_r
+        if dt is None:
+            if not (0.0 < dt_rayleigh_fraction <= 1.0):
+                raise InputError(
+                    f"dt_rayleigh_fraction must lie in (0, 1], got {dt_rayleigh_fraction}")
+            dt = dt_rayleigh_fraction * t_r
+        else:
+            dt = float(dt)
+            if not (math.isfinite(dt) and dt > 0):
+                raise InputError(f"dt must be positive, got {dt}")
+            if dt > t_r:
+                raise InputError(
+                    f"time step dt = {dt:.3g} s is above the Rayleigh time step {t_r:.3g} s "
+                    f"of the smallest particle; use dt <= {0.2 * t_r:.3g} s")
+        domain_lo = (np.full(3, -np.inf) if domain_min is None
+                     else np.array(domain_min, dtype=np.float64).reshape(3))
+        domain_hi = (np.full(3, np.inf) if domain_max is None
+                     else np.array(domain_max, dtype=np.float64).reshape(3))
+        if np.any(domain_lo >= domain_hi):
+            raise InputError("domain_min must be below domain_max on every axis")
+        r_min = float(rad.min())
+        if skin is None:
+            skin = 0.25 * r_min
+        if not (math.isfinite(skin) and skin > 0):
+            raise InputError(f"skin must be positive, got {skin}")
+
+        rho = np.array([m.density for m in self.materials])[mat]
+        mass = 4.0 / 3.0 * math.pi * rad**3 * rho
+        state = {
+            "x": pos, "v": vel, "w": omg, "radius": rad, "mass": mass,
+            "inertia": 0.4 * mass * rad**2, "mat": mat, "fixed": fixed,
+            "active": np.ones(n, bool),
+        }
+        self._init_common(state, table, wa, dt=dt, skin=float(skin), domain_lo=domain_lo,
+                          domain_hi=domain_hi, speed_limit=speed_limit)
+        self._check_fixed_overlaps()
+        self._check_contact_time(max_impact_speed)
+        # first force evaluation (no kick, no history increment)
+        self._rebuild()
+        self._forces(first=True)
+
+    # ------------------------------------------------------------------ construction
+    def _build_table(self) -> np.ndarray:
+        m = len(self.materials)
+        table = np.zeros((m, m, N_TABLE))
+        for ip in self.interactions:
+            if not isinstance(ip, InteractionPair):
+                raise InputError(f"interaction is not an InteractionPair: {ip!r}")
+            a_name, b_name = ip.materials
+            for nm in (a_name, b_name):
+                if nm not in self._mat_index:
+                    raise InputError(f"interaction {a_name}-{b_name}: unknown material {nm!r}")
+            a, b = self._mat_index[a_name], self._mat_index[b_name]
+            if table[a, b, T_DEFINED]:
+                raise InputError(f"interaction pair [{a_name!r}, {b_name!r}] given twice")
+            ma, mb = self.materials[a], self.materials[b]
+            row = np.zeros(N_TABLE)
+            row[T_E] = effective_youngs_modulus(ma, mb)
+            row[T_G] = effective_shear_modulus(ma, mb)
+            row[T_BETA] = damping_beta(ip.restitution)
+            row[T_MUS] = ip.static_friction
+            row[T_MUR] = ip.rolling_friction
+            row[T_GAMMA] = ip.surface_energy
+            row[T_DEFINED] = 1.0
+            table[a, b] = row
+            table[b, a] = row
+        return table
+
+    def _init_common(self, state, table, wa: WallArrays, *, dt, skin, domain_lo, domain_hi,
+                     speed_limit):
+        self._x = state["x"]
+        self._v = state["v"]
+        self._w = state["w"]
+        self._radius = state["radius"]
+        self._mass = state["mass"]
+        self._inertia = state["inertia"]
+        self._mat = state["mat"]
+        self._fixed = state["fixed"]
+        self._active = state["active"]
+        n = self._x.shape[0]
+        self._acc = state.get("acc", np.zeros((n, 3)))
+        self._alpha = state.get("alpha", np.zeros((n, 3)))
+        self._table = table
+        self._wa = wa
+        self.dt = float(dt)
+        self.skin = float(skin)
+        self._domain_lo = domain_lo
+        self._domain_hi = domain_hi
+        r_min = float(self._radius.min())
+        self.speed_limit = float(speed_limit) if speed_limit else 0.5 * r_min / self.dt
+        self.step_count = 0
+        self.n_removed = 0
+        self.n_rebuilds = 0
+        self.last_checkpoint: Path | None = None
+        # largest JKR reach |δ_c| over the pairs that can occur (R* <= largest radius)
+        r_max = float(self._radius.max())
+        reach = 0.0
+        mm = table.shape[0]
+        for a in range(mm):
+            for b in range(mm):
+                if table[a, b, T_DEFINED] and table[a, b, T_GAMMA] > 0:
+                    reach = max(reach, -jkr_cutoff(r_max, table[a, b, T_E], table[a, b, T_GAMMA]))
+        self.jkr_reach = reach
+        self._reach = reach + self.skin
+        self._cell_min = 2.0 * r_max + self._reach
+        # empty neighbour lists
+        self._start = np.zeros(n + 1, np.int64)
+        self._pi = np.zeros(0, np.int64)
+        self._pj = np.zeros(0, np.int64)
+        self._hist = np.zeros((0, N_HISTORY))
+        self._wstart = np.zeros(n + 1, np.int64)
+        self._welem = np.zeros(0, np.int64)
+        self._whist = np.zeros((0, N_HISTORY))
+        self._x_ref = self._x.copy()
+        self._rolling_id = ROLLING_MODELS[self.rolling_model]
+
+    def _check_fixed_overlaps(self) -> None:
+        fx = np.flatnonzero(self._fixed)
+        if len(fx) < 2:
+            return
+        for k, i in enumerate(fx[:-1]):
+            others = fx[k + 1:]
+            d = np.linalg.norm(self._x[others] - self._x[i], axis=1)
+            bad = d < self._radius[others] + self._radius[i]
+            if np.any(bad):
+                j = others[np.argmax(bad)]
+                raise InputError(f"fixed particles {i} and {j} overlap")
+
+    def _check_contact_time(self, max_impact_speed) -> None:
+        """Warn when dt gives fewer than 10 steps per Hertz contact at the largest speed."""
+        x, v = self._x, self._v
+        if max_impact_speed is None:
+            height = float(np.ptp(x[:, 2])) if len(x) > 1 else 0.0
+            max_impact_speed = float(np.sqrt((v**2).sum(axis=1)).max()) + math.sqrt(
+                2.0 * float(np.linalg.norm(self.gravity)) * height)
+        self.contact_time_note = None
+        if max_impact_speed <= 0:
+            return
+        worst = math.inf
+        for m in set(self._mat.tolist()):
+            sel = self._mat == m
+            r = float(self._radius[sel].min())
+            mass = float(self._mass[sel][np.argmin(self._radius[sel])])
+            for b in range(self._table.shape[0]):
+                if not self._table[m, b, T_DEFINED]:
+                    continue
+                e_eff = self._table[m, b, T_E]
+                # particle-particle (two of the smallest) and particle-wall
+                worst = min(worst,
+                            hertz_contact_time(mass / 2, effective_radius(r, r), e_eff,
+                                               max_impact_speed),
+                            hertz_contact_time(mass, r, e_eff, max_impact_speed))
+        self.min_contact_time = worst
+        if self.dt > worst / 10.0:
+            self.contact_time_note = (
+                f"time step {self.dt:.3g} s gives fewer than 10 steps per Hertz contact "
+                f"({worst:.3g} s at {max_impact_speed:.3g} m/s)")
+            warnings.warn(self.contact_time_note, stacklevel=3)
+
+    # ------------------------------------------------------------------ kernels
+    def _rebuild(self) -> None:
+        lo, size, dims = grid_for(self._x, self._active, self._cell_min,
+                                  max(64, 4 * self._x.shape[0]))
+        start, pi, pj, hist = build_pairs(self._x, self._radius, self._active, lo, size, dims,
+                                          self._reach, self._start, self._pj, self._hist)
+        self._start, self._pi, self._pj, self._hist = start, pi, pj, hist
+        self._rev_start, self._rev = reverse_index(self._x.shape[0], pj)
+        p = len(pi)
+        self._pf = np.zeros((p, 3))
+        self._pc = np.zeros((p, 3))
+        self._pm = np.zeros((p, 3))
+        self._pa = np.zeros(p)
+        wa = self._wa
+        self._wstart, self._welem, self._whist = build_wall_pairs(
+            self._x, self._radius, self._active, wa.kind, wa.params, wa.bounds, self._reach,
+            self._wstart, self._welem, self._whist)
+        self._x_ref = self._x.copy()
+        self.n_rebuilds += 1
+
+    def _forces(self, first: bool = False) -> None:
+        dt_hist = 0.0 if first else self.dt
+        kick = 0.0 if first else 0.5 * self.dt
+        pair_forces(self._x, self._v, self._w, self._radius, self._mass, self._inertia,
+                    self._mat, self._table, self._pi, self._pj, self._hist,
+                    self._pf, self._pc, self._pm, self._pa,
+                    self._rolling_id, self.rolling_damping, dt_hist)
+        wa = self._wa
+        gather(self._x, self._v, self._w, self._acc, self._alpha, self._radius, self._mass,
+               self._inertia, self._mat, self._fixed, self._active, self._table, self.gravity,
+               self._start, self._rev_start, self._rev, self._pf, self._pc, self._pm, self._pa,
+               self._wstart, self._welem, self._whist, wa.kind, wa.params, wa.material,
+               self._rolling_id, self.rolling_damping, self.dt if not first else 0.0, kick)
+
+    def _blowup(self, what: str) -> SimulationError:
+        m = self.materials[int(self._mat[0])]
+        where = (f"; last checkpoint kept at {self.last_checkpoint}" if self.last_checkpoint
+                 else "")
+        return SimulationError(
+            f"simulation blew up at t = {self.time:.6g} s (step {self.step_count}): {what}; "
+            f"the time step dt = {self.dt:.3g} s is likely too large for the shear modulus "
+            f"G = {m.shear_modulus:.3g} Pa (Rayleigh step {self.rayleigh_time_step:.3g} s) "
+            f"or particles start deeply overlapping{where}")
+
+    def _step(self) -> None:
+        d2, v2, n_bad, n_out = drift(self._x, self._v, self._w, self._acc, self._alpha,
+                                     self._x_ref, self._fixed, self._active, self.dt,
+                                     self._domain_lo, self._domain_hi)
+        self.step_count += 1
+        if n_bad:
+            raise self._blowup(f"{n_bad} particle(s) with non-finite position or velocity")
+        if v2 > self.speed_limit**2:
+            raise self._blowup(
+                f"a particle reached {math.sqrt(v2):.3g} m/s (limit {self.speed_limit:.3g} m/s)")
+        rebuild = d2 > (0.5 * self.skin) ** 2
+        if n_out:
+            self._remove_outside()
+            rebuild = True
+        if rebuild:
+            self._rebuild()
+        self._forces()
+
+    def _remove_outside(self) -> None:
+        x = self._x
+        out = self._active & np.any((x < self._domain_lo) | (x > self._domain_hi), axis=1)
+        self._active[out] = False
+        self.n_removed += int(out.sum())
+
+    # ------------------------------------------------------------------ public state
+    @property
+    def time(self) -> float:
+        """Simulated time, s (steps × dt)."""
+        return self.step_count * self.dt
+
+    @property
+    def n_particles(self) -> int:
+        """Number of particles still in the domain."""
+        return int(self._active.sum())
+
+    @property
+    def active(self) -> np.ndarray:
+        """(N,) bool: which of the original particles are still in the domain."""
+        return self._active.copy()
+
+    @property
+    def positions(self) -> np.ndarray:
+        return self._x[self._active].copy()
+
+    @property
+    def velocities(self) -> np.ndarray:
+        return self._v[self._active].copy()
+
+    @property
+    def angular_velocities(self) -> np.ndarray:
+        return self._w[self._active].copy()
+
+    @property
+    def radii(self) -> np.ndarray:
+        return self._radius[self._active].copy()
+
+    @property
+    def n_pairs(self) -> int:
+        """Number of candidate particle pairs in the neighbour list."""
+        return len(self._pi)
+
+    def kinetic_energy(self) -> float:
+        """Translational + rotational kinetic energy of the active particles, J."""
+        a = self._active
+        return float(0.5 * np.sum(self._mass[a] * np.sum(self._v[a] ** 2, axis=1))
+                     + 0.5 * np.sum(self._inertia[a] * np.sum(self._w[a] ** 2, axis=1)))
+
+    def _frame(self):
+        x = self._x.copy()
+        v = self._v.copy()
+        w = self._w.copy()
+        gone = ~self._active
+        x[gone] = np.nan
+        v[gone] = np.nan
+        w[gone] = np.nan
+        return x, v, w
+
+    # ------------------------------------------------------------------ running
+    def run(self, t_end: float, *, output_every: float | None = None, out_dir=None,
+            progress: bool = False, stop_when: Callable[["Simulation"], bool] | None = None,
+            check_every: float | None = None, checkpoint_every: float | None = None,
+            vtu: bool = True, threads: int | None = None) -> RunResult:
+        """Advance to the simulated time ``t_end`` (absolute, s).
+
+        ``out_dir`` gets ``trajectory.npz`` (frames every ``output_every`` s, default
+        (t_end - t)/100), ``vtk/``, ``result.json`` and, with ``checkpoint_every``,
+        ``checkpoint.npz`` (rewritten atomically; kept when the run blows up).
+        ``stop_when(sim)`` is called every ``check_every`` s (default output_every) and
+        stops the run when it returns True. ``progress`` shows a rich progress bar.
+        ``threads``: numba threads for the kernels (default: all for 4000 particles or
+        more, else 1, since starting a parallel loop costs more than a small system's step).
+        """
+        t0_wall = _time.perf_counter()
+        old_threads = numba.get_num_threads()
+        if threads is None:
+            threads = old_threads if self._x.shape[0] >= PARALLEL_MIN_PARTICLES else 1
+        numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
+        n_end = int(math.ceil(t_end / self.dt - 1e-9))
+        n_start = self.step_count
+        if n_end < n_start:
+            raise InputError(f"t_end = {t_end} s is before the current time {self.time} s")
+        span = max(n_end - n_start, 1)
+        if output_every is None:
+            out_steps = max(1, span // 100)
+        else:
+            if not output_every > 0:
+                raise InputError(f"output_every must be positive, got {output_every}")
+            out_steps = max(1, int(round(output_every / self.dt)))
+        check_steps = (out_steps if check_every is None
+                       else max(1, int(round(check_every / self.dt))))
+        ckpt_steps = (None if checkpoint_every is None
+                      else max(1, int(round(checkpoint_every / self.dt))))
+        writer = None
+        out_path = None
+        if out_dir is not None:
+            out_path = Path(out_dir)
+            out_path.mkdir(parents=True, exist_ok=True)
+            writer = dem_io.TrajectoryWriter(out_path, self._radius, vtu=vtu)
+            writer.append(self.time, *self._frame())
+        stopped = "t_end"
+        bar = _Progress(self, n_start, n_end) if progress else None
+        try:
+            while self.step_count < n_end:
+                self._step()
+                k = self.step_count - n_start
+                if writer is not None and (k % out_steps == 0 or self.step_count == n_end):
+                    writer.append(self.time, *self._frame())
+                if ckpt_steps and k % ckpt_steps == 0 and out_path is not None:
+                    self.save_checkpoint(out_path / "checkpoint.npz")
+                if bar is not None:
+                    bar.update()
+                if stop_when is not None and k % check_steps == 0 and stop_when(self):
+                    stopped = "stop_when"
+                    if writer is not None and k % out_steps != 0:
+                        writer.append(self.time, *self._frame())
+                    break
+        finally:
+            numba.set_num_threads(old_threads)
+            if bar is not None:
+                bar.close()
+            if writer is not None:
+                writer.close()
+        result = RunResult(steps=self.step_count - n_start, simulated_time_s=self.time,
+                           wall_time_s=_time.perf_counter() - t0_wall, stopped_because=stopped,
+                           n_particles=self.n_particles, n_removed=self.n_removed)
+        if out_path is not None:
+            info = asdict(result)
+            info.update(dt=self.dt, rolling_model=self.rolling_model,
+                        rayleigh_time_step=self.rayleigh_time_step,
+                        total_steps=self.step_count, neighbor_rebuilds=self.n_rebuilds,
+                        kinetic_energy_j=self.kinetic_energy(),
+                        contact_time_note=self.contact_time_note)
+            dem_io.write_result_json(out_path / "result.json", info)
+        return result
+
+    # ------------------------------------------------------------------ checkpoints
+    def save_checkpoint(self, path) -> None:
+        """Write the complete state (incl. neighbour lists and contact history) to ``path``."""
+        wa = self._wa
+        arrays = {
+            "x": self._x, "v": self._v, "w": self._w, "acc": self._acc, "alpha": self._alpha,
+            "radius": self._radius, "mass": self._mass, "inertia": self._inertia,
+            "mat": self._mat, "fixed": self._fixed, "active": self._active,
+            "x_ref": self._x_ref, "start": self._start, "pi": self._pi, "pj": self._pj,
+            "hist": self._hist, "wstart": self._wstart, "welem": self._welem,
+            "whist": self._whist, "table": self._table, "gravity": self.gravity,
+            "domain_lo": self._domain_lo, "domain_hi": self._domain_hi,
+            "wall_kind": wa.kind, "wall_params": wa.params, "wall_material": wa.material,
+            "wall_wall": wa.wall, "wall_bounds": wa.bounds,
+        }
+        meta = {
+            "version": CHECKPOINT_VERSION,
+            "materials": [asdict(m) for m in self.materials],
+            "interactions": [asdict(ip) for ip in self.interactions],
+            "dt": self.dt, "skin": self.skin, "rolling_model": self.rolling_model,
+            "rolling_damping": self.rolling_damping, "speed_limit": self.speed_limit,
+            "step_count": self.step_count, "n_removed": self.n_removed,
+            "n_rebuilds": self.n_rebuilds, "rayleigh_time_step": self.rayleigh_time_step,
+            "contact_time_note": self.contact_time_note,
+        }
+        dem_io.save_checkpoint(path, arrays, meta)
+        self.last_checkpoint = Path(path)
+
+    @classmethod
+    def load_checkpoint(cls, path) -> "Simulation":
+        """Rebuild a simulation from :meth:`save_checkpoint`; it continues identically."""
+        arrays, meta = dem_io.load_checkpoint(path)
+        if meta.get("version") != CHECKPOINT_VERSION:
+            raise InputError(f"{path}: unsupported checkpoint version {meta.get('version')!r}")
+        self = cls.__new__(cls)
+        self.materials = [Material(**m) for m in meta["materials"]]
+        self.interactions = [InteractionPair(**{**ip, "materials": tuple(ip["materials"])})
+                             for ip in meta["interactions"]]
+        self._mat_index = {m.name: k for k, m in enumerate(self.materials)}
+        self.rolling_model = meta["rolling_model"]
+        self.rolling_damping = float(meta["rolling_damping"])
+        self.gravity = arrays["gravity"]
+        self._walls = []
+        wa = WallArrays(kind=arrays["wall_kind"], params=arrays["wall_params"],
+                        material=arrays["wall_material"], wall=arrays["wall_wall"],
+                        bounds=arrays["wall_bounds"])
+        state = {k: np.ascontiguousarray(arrays[k]) for k in
+                 ("x", "v", "w", "acc", "alpha", "radius", "mass", "inertia", "mat",
+                  "fixed", "active")}
+        self.rayleigh_time_step = float(meta["rayleigh_time_step"])
+        self.contact_time_note = meta.get("contact_time_note")
+        self._init_common(state, arrays["table"], wa, dt=meta["dt"], skin=meta["skin"],
+                          domain_lo=arrays["domain_lo"], domain_hi=arrays["domain_hi"],
+                          speed_limit=meta["speed_limit"])
+        self.step_count = int(meta["step_count"])
+        self.n_removed = int(meta["n_removed"])
+        self.n_rebuilds = int(meta["n_rebuilds"])
+        self._x_ref = np.ascontiguousarray(arrays["x_ref"])
+        self._start = arrays["start"]
+        self._pi = arrays["pi"]
+        self._pj = arrays["pj"]
+        self._hist = np.ascontiguousarray(arrays["hist"])
+        self._wstart = arrays["wstart"]
+        self._welem = arrays["welem"]
+        self._whist = np.ascontiguousarray(arrays["whist"])
+        self._rev_start, self._rev = reverse_index(self._x.shape[0], self._pj)
+        p = len(self._pi)
+        self._pf = np.zeros((p, 3))
+        self._pc = np.zeros((p, 3))
+        self._pm = np.zeros((p, 3))
+        self._pa = np.zeros(p)
+        self.last_checkpoint = Path(path)
+        return self
+
+
+class _Progress:
+    """A rich progress bar: simulated time, particles, kinetic energy, ETA."""
+
+    def __init__(self, sim: Simulation, n_start: int, n_end: int):
+        from rich.progress import (BarColumn, Progress, TextColumn, TimeElapsedColumn,
+                                   TimeRemainingColumn)
+        self.sim = sim
+        self.n_start = n_start
+        self.progress = Progress(
+            TextColumn("[bold]DEM"), BarColumn(),
+            TextColumn("t = {task.fields[t]:.4g} s"),
+            TextColumn("{task.fields[n]} particles"),
+            TextColumn("KE {task.fields[ke]:.3g} J"),
+            TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(),
+            transient=False)
+        self.task = self.progress.add_task("run", total=n_end - n_start, t=sim.time,
+                                           n=sim.n_particles, ke=sim.kinetic_energy())
+        self.progress.start()
+        self._last = _time.perf_counter()
+
+    def update(self) -> None:
+        now = _time.perf_counter()
+        if now - self._last < 0.25:
+            return
+        self._last = now
+        s = self.sim
+        self.progress.update(self.task, completed=s.step_count - self.n_start, t=s.time,
+                             n=s.n_particles, ke=s.kinetic_energy())
+
+    def close(self) -> None:
+        s = self.sim
+        self.progress.update(self.task, completed=s.step_count - self.n_start, t=s.time,
+                             n=s.n_particles, ke=s.kinetic_energy())
+        self.progress.stop()
