@@ -1,0 +1,208 @@
+"""Simulation: energy conservation, neighbour lists, checkpoints, guards, removal, outputs."""
+
+import itertools
+import json
+import math
+
+import numpy as np
+import pytest
+
+from demcal.dem.materials import InteractionPair, Material
+from demcal.dem.simulation import ParticleSet, Simulation
+from demcal.dem.walls import PlaneWall
+from demcal.errors import InputError, SimulationError
+
+RUBBER = Material("rubber", density=2000.0, shear_modulus=1.0e7, poisson=0.3)
+STEEL = Material("steel", density=7865.0, shear_modulus=7.9e10, poisson=0.3)
+R = 5e-3
+
+
+def box_walls(half=0.03):
+    return [PlaneWall(point=(0, 0, 0), normal=(0, 0, 1), material="steel"),
+            PlaneWall(point=(-half, 0, 0), normal=(1, 0, 0), material="steel"),
+            PlaneWall(point=(half, 0, 0), normal=(-1, 0, 0), material="steel"),
+            PlaneWall(point=(0, -half, 0), normal=(0, 1, 0), material="steel"),
+            PlaneWall(point=(0, half, 0), normal=(0, -1, 0), material="steel")]
+
+
+def lattice(n_side, spacing, z0, seed, speed, jitter=0.0):
+    rng = np.random.default_rng(seed)
+    c = (np.arange(n_side) - (n_side - 1) / 2) * spacing
+    pos = np.array([(x, y, z0 + k * spacing) for k in range(n_side) for y in c for x in c])
+    pos += rng.uniform(-jitter, jitter, pos.shape)
+    vel = rng.normal(0, speed, pos.shape)
+    return pos, vel
+
+
+def pairs(e, mu_s, mu_r, gamma, gamma_wall=None):
+    return [InteractionPair(("rubber", "rubber"), e, mu_s, mu_r, gamma),
+            InteractionPair(("rubber", "steel"), e, mu_s, mu_r,
+                            gamma if gamma_wall is None else gamma_wall)]
+
+
+def e_star(a, b):
+    ea = 2 * a.shear_modulus * (1 + a.poisson)
+    eb = 2 * b.shear_modulus * (1 + b.poisson)
+    return 1 / ((1 - a.poisson**2) / ea + (1 - b.poisson**2) / eb)
+
+
+def total_energy(sim, walls):
+    """Kinetic + gravitational (above z = 0) + Hertz elastic energy (8/15) E* √R* δ^{5/2}."""
+    x, r, m = sim._x, sim._radius, sim._mass
+    energy = sim.kinetic_energy() + float(np.sum(m * 9.81 * x[:, 2]))
+    e_pp, e_pw = e_star(RUBBER, RUBBER), e_star(RUBBER, STEEL)
+    for i, j in itertools.combinations(range(len(x)), 2):
+        d = r[i] + r[j] - np.linalg.norm(x[i] - x[j])
+        if d > 0:
+            energy += 8 / 15 * e_pp * math.sqrt(r[i] * r[j] / (r[i] + r[j])) * d**2.5
+    for w in walls:
+        d = r - (x - w.point) @ w.normal
+        d = d[d > 0]
+        energy += float(np.sum(8 / 15 * e_pw * np.sqrt(r[0]) * d**2.5))
+    return energy
+
+
+def test_energy_conserved_without_damping_and_friction():
+    walls = box_walls()
+    pos, vel = lattice(3, 2.2 * R, R + 1e-4, seed=1, speed=0.5)
+    sim = Simulation([RUBBER, STEEL], pairs(1.0, 0.0, 0.0, 0.0),
+                     ParticleSet(pos, np.full(len(pos), R), "rubber", velocity=vel), walls,
+                     dt_rayleigh_fraction=0.02)
+    e0 = total_energy(sim, walls)
+    worst = 0.0
+    contacts = 0
+    for k in range(1, 101):
+        sim.run(k * 100 * sim.dt)
+        worst = max(worst, abs(total_energy(sim, walls) - e0) / e0)
+        contacts += int(np.any(sim._pf != 0))
+    assert sim.step_count == 10_000
+    assert contacts > 10          # it really is a bouncing packing
+    print("worst energy error", worst, "samples with contacts", contacts)
+    assert worst < 1e-4
+
+
+def _dense_sim(seed=3, rolling_model="A"):
+    pos, vel = lattice(4, 2.05 * R, R + 2e-4, seed=seed, speed=0.3, jitter=2e-4)
+    return Simulation([RUBBER, STEEL], pairs(0.4, 0.5, 0.1, 0.5, 0.2),
+                      ParticleSet(pos, np.full(len(pos), R), "rubber", velocity=vel),
+                      box_walls(0.025), rolling_model=rolling_model)
+
+
+def test_neighbour_list_matches_brute_force_and_keeps_history():
+    sim = _dense_sim()
+    sim.run(300 * sim.dt)
+    x, r = sim._x, sim._radius
+    want = {(i, j) for i, j in itertools.combinations(range(len(x)), 2)
+            if np.linalg.norm(x[i] - x[j]) < r[i] + r[j] + sim._reach}
+    got = set(zip(sim._pi.tolist(), sim._pj.tolist()))
+    assert want <= got                     # every pair within reach is a candidate
+    # and the list holds no pair that was beyond reach + skin at the last build
+    held = {(i, j): sim._hist[k].copy() for k, (i, j) in enumerate(zip(sim._pi, sim._pj))
+            if np.any(sim._hist[k] != 0)}
+    assert len(held) > 10
+    sim._rebuild()
+    after = {(i, j): sim._hist[k] for k, (i, j) in enumerate(zip(sim._pi, sim._pj))}
+    for key, h in held.items():
+        np.testing.assert_array_equal(after[key], h)
+    wall_held = sim._whist[np.any(sim._whist != 0, axis=1)]
+    assert len(wall_held) > 0
+
+
+@pytest.mark.parametrize("model", ["A", "C"])
+def test_checkpoint_gives_identical_continuation(tmp_path, model):
+    straight = _dense_sim(rolling_model=model)
+    n1, n2 = 700, 1400
+    straight.run(n2 * straight.dt)
+    first = _dense_sim(rolling_model=model)
+    first.run(n1 * first.dt)
+    first.save_checkpoint(tmp_path / "c.npz")
+    resumed = Simulation.load_checkpoint(tmp_path / "c.npz")
+    resumed.run(n2 * resumed.dt)
+    assert resumed.step_count == straight.step_count == n2
+    assert straight.n_rebuilds > 2
+    for name in ("_x", "_v", "_w", "_acc", "_alpha", "_hist", "_whist"):
+        np.testing.assert_array_equal(getattr(resumed, name), getattr(straight, name), err_msg=name)
+    assert resumed.time == straight.time
+
+
+def test_nan_guard_names_cause_and_keeps_checkpoint(tmp_path):
+    sim = _dense_sim()
+    sim.run(200 * sim.dt, out_dir=tmp_path, checkpoint_every=100 * sim.dt, vtu=False)
+    ckpt = tmp_path / "checkpoint.npz"
+    saved_step = Simulation.load_checkpoint(ckpt).step_count
+    sim._v[5] = np.nan
+    with pytest.raises(SimulationError, match=r"time step .* too large .*checkpoint.npz"):
+        sim.run(400 * sim.dt)
+    assert Simulation.load_checkpoint(ckpt).step_count == saved_step == 200
+
+
+def test_runaway_guard():
+    sim = _dense_sim()
+    sim._v[0] = (1e4, 0, 0)
+    with pytest.raises(SimulationError, match="m/s"):
+        sim.run(10 * sim.dt)
+
+
+def test_particles_leaving_domain_are_removed_and_counted(tmp_path):
+    pos = [[0, 0, 0.05], [0.02, 0, 0.05], [-0.02, 0, 0.05]]
+    vel = [[0, 0, 0], [2.0, 0, 0], [0, 0, 0]]
+    sim = Simulation([RUBBER], [InteractionPair(("rubber", "rubber"), 0.5, 0.5, 0.0)],
+                     ParticleSet(pos, [R] * 3, "rubber", velocity=vel), gravity=(0, 0, 0),
+                     domain_min=(-0.1, -0.1, -0.1), domain_max=(0.1, 0.1, 0.1))
+    res = sim.run(0.1, out_dir=tmp_path, output_every=0.01)
+    assert res.n_removed == sim.n_removed == 1
+    assert res.n_particles == sim.n_particles == 2
+    assert sim.positions.shape == (2, 3)
+    traj = np.load(tmp_path / "trajectory.npz")
+    assert traj["x"].shape == (11, 3, 3)
+    assert np.all(np.isnan(traj["x"][-1, 1])) and np.all(np.isfinite(traj["x"][-1, [0, 2]]))
+    # removed when crossing x = 0.1: at t = (0.1 - 0.02)/2 = 0.04 s
+    assert np.isfinite(traj["x"][3, 1, 0]) and np.isnan(traj["x"][5, 1, 0])
+    info = json.loads((tmp_path / "result.json").read_text())
+    assert info["n_removed"] == 1 and info["stopped_because"] == "t_end"
+    assert (tmp_path / "vtk").is_dir()
+
+
+def test_stop_when_and_progress_bar(capsys):
+    sim = _dense_sim()
+    res = sim.run(1.0, progress=True, check_every=50 * sim.dt,
+                  stop_when=lambda s: s.step_count >= 200)
+    assert res.stopped_because == "stop_when" and res.steps == 200
+    assert "particles" in capsys.readouterr().out
+
+
+def test_time_step_from_rayleigh_fraction():
+    sim = _dense_sim()
+    t_r = math.pi * R * math.sqrt(2000.0 / 1e7) / (0.1631 * 0.3 + 0.8766)
+    assert sim.rayleigh_time_step == pytest.approx(t_r, rel=1e-12)
+    assert sim.dt == pytest.approx(0.1 * t_r, rel=1e-12)
+
+
+def _simple(**kw):
+    args = dict(materials=[RUBBER, STEEL], interactions=pairs(0.5, 0.5, 0.1, 0.0),
+                particles=ParticleSet([[0, 0, 0.01], [0, 0, 0.03]], [R, R], "rubber"),
+                walls=box_walls())
+    args.update(kw)
+    return Simulation(**args)
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    (dict(dt=1e-3), "above the Rayleigh time step"),
+    (dict(interactions=pairs(0.5, 0.5, 0.1, 0.0)[:1]), "missing interaction pair"),
+    (dict(particles=ParticleSet([[0, 0, 0.01]], [-R], "rubber")), "radius must be positive"),
+    (dict(particles=ParticleSet([[0, 0, 0.01], [0, 0, 0.015]], [R, R], "rubber", fixed=[True, True])),
+     "fixed particles 0 and 1 overlap"),
+    (dict(particles=ParticleSet([[0, 0, 0.01]], [R], "clay")), "unknown material"),
+    (dict(rolling_model="B"), "rolling_model"),
+    (dict(interactions=pairs(0.5, 0.5, 0.1, 0.0) * 2), "given twice"),
+])
+def test_bad_input_is_one_line_input_error(kwargs, message):
+    with pytest.raises(InputError, match=message) as exc:
+        _simple(**kwargs)
+    assert "\n" not in str(exc.value)
+
+
+def test_contact_time_warning():
+    with pytest.warns(UserWarning, match="fewer than 10 steps per Hertz contact"):
+        _simple(particles=ParticleSet([[0, 0, 0.01]], [R], "rubber", velocity=[[0, 0, -50.0]]),
+                dt_rayleigh_fraction=0.9)
