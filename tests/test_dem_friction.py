@@ -82,5 +82,5 @@ def test_type_a_rolling_friction_only_brakes_a_spin():
     wz = w[:, 2]
     sel = t < 0.8 * t_stop
     assert -np.polyfit(t[sel], wz[sel], 1)[0] == pytest.approx(rate, rel=0.03)
-    assert wz.min() >= 0.0                                    # never reversed
+    assert wz.min() >= -1e-12 * w0                            # never reversed (to round-off)
     assert np.all(np.abs(wz[t > 1.1 * t_stop]) < 1e-9 * w0)   # and no chatter at rest

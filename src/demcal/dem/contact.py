@@ -52,8 +52,7 @@ def jkr_reduced_radius(big_delta: float) -> float:
 
     Ferrari: the resolvent cubic of this quartic reduces to y²(y - 2Δ) = 2, which has a
     single positive root for Δ > -(27/16)^{1/3} (the end of the curve), found by Cardano
-    with the discriminant written without cancellation, D = 1 + 16Δ³/27 (and
-    -Q/2 - √D = (8Δ³/27)²/(-Q/2 + √D)). With s = √(2y)
+    with the discriminant written without cancellation, D = 1 + 16Δ³/27. With s = √(2y)
     the largest root is α = (s + √(8/s - 4/y²))/2, using 4Δ - 2y = -4/y² (exact on the
     root) to avoid cancellation when Δ is large.
     """
@@ -61,12 +60,11 @@ def jkr_reduced_radius(big_delta: float) -> float:
     disc = 1.0 + 16.0 * d3 / 27.0
     if disc < 0.0:
         disc = 0.0
-    u3 = 8.0 * d3 / 27.0
-    half_q = 1.0 + u3                       # -Q/2 of the depressed cubic, >= 1/2 here
-    root = math.sqrt(disc)
-    u = half_q + root
-    w = u3 * u3 / u                         # = half_q - root, without cancellation
-    t = math.copysign(abs(u) ** (1.0 / 3.0), u) + math.copysign(abs(w) ** (1.0 / 3.0), w)
+    u = 1.0 + 8.0 * d3 / 27.0 + math.sqrt(disc)     # -Q/2 + √D > 0 on the curve
+    c = u ** (1.0 / 3.0)
+    # Cardano t = ∛u + ∛w with u w = (8Δ³/27)², so ∛w = (2Δ/3)²/∛u: one cube root only,
+    # and no cancellation in w
+    t = c + (4.0 * big_delta * big_delta / 9.0) / c
     y = t + 2.0 * big_delta / 3.0
     s = math.sqrt(2.0 * y)
     arg = 8.0 / s - 4.0 / (y * y)
@@ -85,13 +83,20 @@ def normal_jkr(delta: float, r_eff: float, e_eff: float, surface_energy: float
     Out of contact (δ < δ_c; δ ≤ 0 for γ = 0) all three are 0. With γ = 0 this is Hertz:
     a = √(R*δ), F = F_rep = (4/3)E*√R* δ^{3/2}.
     """
+    ell = jkr_length(r_eff, e_eff, surface_energy) if surface_energy > 0.0 else 0.0
+    return normal_jkr_scaled(delta, r_eff, e_eff, surface_energy, ell)
+
+
+@numba.njit(cache=True, inline="always")
+def normal_jkr_scaled(delta: float, r_eff: float, e_eff: float, surface_energy: float,
+                      ell: float) -> tuple[float, float, float]:
+    """:func:`normal_jkr` with the JKR length ``ell`` = L given (precomputed per pair)."""
     if surface_energy <= 0.0:
         if delta <= 0.0:
             return 0.0, 0.0, 0.0
         a = math.sqrt(r_eff * delta)
         f = 4.0 * e_eff * a * a * a / (3.0 * r_eff)
         return a, f, f
-    ell = jkr_length(r_eff, e_eff, surface_energy)
     scale = ell * ell / r_eff
     big_delta = delta / scale
     if big_delta < DELTA_CUTOFF:
@@ -228,7 +233,7 @@ def contact(delta: float, nx: float, ny: float, nz: float,
             wrx: float, wry: float, wrz: float,
             xix: float, xiy: float, xiz: float,
             mrx: float, mry: float, mrz: float,
-            r_eff: float, m_eff: float, i_roll: float,
+            r_eff: float, m_eff: float, i_roll: float, ell: float,
             e_eff: float, g_eff: float, beta: float,
             mu_s: float, mu_r: float, surface_energy: float,
             rolling_model: int, rolling_damping: float, dt: float):
@@ -240,9 +245,10 @@ def contact(delta: float, nx: float, ny: float, nz: float,
     (repulsive positive, damping included: the force on i is -F_n n + F_t), the tangential
     force on i, the new spring, the type-C rolling torque on i (j gets -M_c) and its spring,
     and the type-A torque magnitude per unit radius μ_r F_rep (the caller multiplies by
-    its own R and applies it along -ω̂).
+    its own R and applies it along -ω̂). ``ell`` is the JKR length L (see
+    :func:`jkr_length`; any value when γ = 0).
     """
-    a, f_el, f_rep = normal_jkr(delta, r_eff, e_eff, surface_energy)
+    a, f_el, f_rep = normal_jkr_scaled(delta, r_eff, e_eff, surface_energy, ell)
     if a <= 0.0:
         return (False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
                 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)

@@ -23,16 +23,20 @@ import numba
 import numpy as np
 from numba import prange
 
-from demcal.dem.contact import contact
+from demcal.dem.contact import contact, jkr_length
 from demcal.dem.walls import wall_distance
 
 T_E, T_G, T_BETA, T_MUS, T_MUR, T_GAMMA, T_DEFINED = range(7)
 N_TABLE = 7
 ROLLING_MODELS = {"A": 0, "C": 1}
+#: Floating-point freedoms granted to the force loops (about 25 % faster): reassociation,
+#: contraction into FMA, reciprocals, faster math functions. Not "no NaN / no inf": the
+#: blow-up guard must still see a NaN.
+FASTMATH = {"reassoc", "contract", "arcp", "afn", "nsz"}
 
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")
-def pair_forces(x, v, w, radius, mass, inertia, mat, table, pi, pj, hist,
+def pair_forces(x, v, w, radius, mass, inertia, mat, table, pi, pj, ell, hist,
                 out_f, out_c, out_m, out_a, rolling_model, rolling_damping, dt):
     """Evaluate every candidate pair once; results per pair (see module docstring)."""
     for k in prange(pi.shape[0]):
@@ -72,7 +76,7 @@ def pair_forces(x, v, w, radius, mass, inertia, mat, table, pi, pj, hist,
                 delta, nx, ny, nz, vx, vy, vz,
                 w[i, 0] - w[j, 0], w[i, 1] - w[j, 1], w[i, 2] - w[j, 2],
                 hist[k, 0], hist[k, 1], hist[k, 2], hist[k, 3], hist[k, 4], hist[k, 5],
-                r_eff, m_eff, i_roll,
+                r_eff, m_eff, i_roll, ell[k],
                 table[mi, mj, T_E], table[mi, mj, T_G], table[mi, mj, T_BETA],
                 table[mi, mj, T_MUS], table[mi, mj, T_MUR], gamma,
                 rolling_model, rolling_damping, dt)
@@ -103,7 +107,7 @@ def pair_forces(x, v, w, radius, mass, inertia, mat, table, pi, pj, hist,
             out_a[k] = 0.0
 
 
-@numba.njit(cache=True, parallel=True, error_model="numpy")
+@numba.njit(cache=True, parallel=True, error_model="numpy", fastmath=FASTMATH)
 def gather(x, v, w, acc, alpha, radius, mass, inertia, mat, fixed, active, table, gravity,
            start, rev_start, rev, out_f, out_c, out_m, out_a,
            w_start, w_elem, w_hist, w_kind, w_params, w_mat,
@@ -166,12 +170,15 @@ def gather(x, v, w, acc, alpha, radius, mass, inertia, mat, fixed, active, table
                 vy = -v[i, 1] - (oz * nx - ox * nz)
                 vz = -v[i, 2] - (ox * ny - oy * nx)
                 i_roll = inertia[i] + mass[i] * ri * ri
+                ell = 0.0
+                if gamma > 0.0:
+                    ell = jkr_length(ri, table[mi, me, T_E], gamma)
                 (touch, f_n, ftx, fty, ftz, xix, xiy, xiz,
                  mcx, mcy, mcz, mrx, mry, mrz, t_a) = contact(
                     delta, nx, ny, nz, vx, vy, vz, w[i, 0], w[i, 1], w[i, 2],
                     w_hist[q, 0], w_hist[q, 1], w_hist[q, 2],
                     w_hist[q, 3], w_hist[q, 4], w_hist[q, 5],
-                    ri, mass[i], i_roll,
+                    ri, mass[i], i_roll, ell,
                     table[mi, me, T_E], table[mi, me, T_G], table[mi, me, T_BETA],
                     table[mi, me, T_MUS], table[mi, me, T_MUR], gamma,
                     rolling_model, rolling_damping, dt)
@@ -217,6 +224,20 @@ def gather(x, v, w, acc, alpha, radius, mass, inertia, mat, fixed, active, table
         for h in range(3):
             v[i, h] += kick * acc[i, h]
             w[i, h] += kick * alpha[i, h]
+
+
+@numba.njit(cache=True, parallel=True, error_model="numpy")
+def pair_lengths(pi, pj, radius, mat, table):
+    """JKR length L = (πγR*²/E*)^{1/3} of every candidate pair (0 where γ = 0), at rebuilds."""
+    ell = np.zeros(pi.shape[0])
+    for k in prange(pi.shape[0]):
+        i = pi[k]
+        j = pj[k]
+        gamma = table[mat[i], mat[j], T_GAMMA]
+        if gamma > 0.0:
+            r_eff = radius[i] * radius[j] / (radius[i] + radius[j])
+            ell[k] = jkr_length(r_eff, table[mat[i], mat[j], T_E], gamma)
+    return ell
 
 
 def material_table(n_materials: int) -> np.ndarray:

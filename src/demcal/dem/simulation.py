@@ -30,7 +30,7 @@ from demcal.dem import io as dem_io
 from demcal.dem.contact import jkr_cutoff
 from demcal.dem.forces import (
     N_TABLE, ROLLING_MODELS, T_BETA, T_DEFINED, T_E, T_G, T_GAMMA, T_MUR, T_MUS,
-    gather, pair_forces,
+    gather, pair_forces, pair_lengths,
 )
 from demcal.dem.integrate import drift
 from demcal.dem.materials import (
@@ -371,6 +371,7 @@ class Simulation:
                                           self._reach, self._start, self._pj, self._hist)
         self._start, self._pi, self._pj, self._hist = start, pi, pj, hist
         self._rev_start, self._rev = reverse_index(self._x.shape[0], pj)
+        self._ell = pair_lengths(pi, pj, self._radius, self._mat, self._table)
         p = len(pi)
         self._pf = np.zeros((p, 3))
         self._pc = np.zeros((p, 3))
@@ -387,7 +388,7 @@ class Simulation:
         dt_hist = 0.0 if first else self.dt
         kick = 0.0 if first else 0.5 * self.dt
         pair_forces(self._x, self._v, self._w, self._radius, self._mass, self._inertia,
-                    self._mat, self._table, self._pi, self._pj, self._hist,
+                    self._mat, self._table, self._pi, self._pj, self._ell, self._hist,
                     self._pf, self._pc, self._pm, self._pa,
                     self._rolling_id, self.rolling_damping, dt_hist)
         wa = self._wa
@@ -628,6 +629,7 @@ class Simulation:
         self._welem = arrays["welem"]
         self._whist = np.ascontiguousarray(arrays["whist"])
         self._rev_start, self._rev = reverse_index(self._x.shape[0], self._pj)
+        self._ell = pair_lengths(self._pi, self._pj, self._radius, self._mat, self._table)
         p = len(self._pi)
         self._pf = np.zeros((p, 3))
         self._pc = np.zeros((p, 3))
