@@ -81,11 +81,14 @@ def test_energy_conserved_without_damping_and_friction():
     assert worst < 1e-4
 
 
-def _dense_sim(seed=3, rolling_model="A"):
+def _dense_sim(seed=3, rolling_model="A", cell_order=False, shuffle=False):
     pos, vel = lattice(4, 2.05 * R, R + 2e-4, seed=seed, speed=0.3, jitter=2e-4)
+    if shuffle:
+        perm = np.random.default_rng(seed).permutation(len(pos))
+        pos, vel = pos[perm], vel[perm]
     return Simulation([RUBBER, STEEL], pairs(0.4, 0.5, 0.1, 0.5, 0.2),
                       ParticleSet(pos, np.full(len(pos), R), "rubber", velocity=vel),
-                      box_walls(0.025), rolling_model=rolling_model)
+                      box_walls(0.025), rolling_model=rolling_model, cell_order=cell_order)
 
 
 def test_neighbour_list_matches_brute_force_and_keeps_history():
@@ -108,12 +111,12 @@ def test_neighbour_list_matches_brute_force_and_keeps_history():
     assert len(wall_held) > 0
 
 
-@pytest.mark.parametrize("model", ["A", "C"])
-def test_checkpoint_gives_identical_continuation(tmp_path, model):
-    straight = _dense_sim(rolling_model=model)
+@pytest.mark.parametrize("model, cell_order", [("A", False), ("C", False), ("A", True)])
+def test_checkpoint_gives_identical_continuation(tmp_path, model, cell_order):
+    straight = _dense_sim(rolling_model=model, cell_order=cell_order, shuffle=cell_order)
     n1, n2 = 700, 1400
     straight.run(n2 * straight.dt)
-    first = _dense_sim(rolling_model=model)
+    first = _dense_sim(rolling_model=model, cell_order=cell_order, shuffle=cell_order)
     first.run(n1 * first.dt)
     first.save_checkpoint(tmp_path / "c.npz")
     resumed = Simulation.load_checkpoint(tmp_path / "c.npz")
@@ -123,6 +126,27 @@ def test_checkpoint_gives_identical_continuation(tmp_path, model):
     for name in ("_x", "_v", "_w", "_acc", "_alpha", "_hist", "_whist"):
         np.testing.assert_array_equal(getattr(resumed, name), getattr(straight, name), err_msg=name)
     assert resumed.time == straight.time
+
+
+def test_cell_order_changes_nothing_but_the_memory_layout():
+    """Sorting the particles by cell (and re-sorting) gives the same motion, in original order."""
+    import demcal.dem.simulation as simulation
+
+    plain = _dense_sim(shuffle=True)
+    old = simulation.SORT_EVERY
+    simulation.SORT_EVERY = 2          # re-sort often, with contact history to carry
+    try:
+        ordered = _dense_sim(shuffle=True, cell_order=True)
+        plain.run(600 * plain.dt)
+        ordered.run(600 * ordered.dt)
+    finally:
+        simulation.SORT_EVERY = old
+    assert ordered.n_rebuilds > 4
+    assert not np.array_equal(ordered._ids, np.arange(len(ordered._ids)))
+    # same physics up to the summation order of the contact forces (round-off)
+    np.testing.assert_allclose(ordered.positions, plain.positions, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(ordered.velocities, plain.velocities, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(ordered.angular_velocities, plain.angular_velocities, rtol=0, atol=1e-3)
 
 
 def test_nan_guard_names_cause_and_keeps_checkpoint(tmp_path):

@@ -46,6 +46,11 @@ from demcal.errors import InputError, SimulationError
 __all__ = ["ParticleSet", "RunResult", "Simulation"]
 
 CHECKPOINT_VERSION = 1
+#: With cell ordering, the particles are re-sorted at every SORT_EVERY-th neighbour rebuild.
+SORT_EVERY = 20
+#: Per-particle state arrays (permuted together when the particles are re-sorted).
+_PARTICLE_ARRAYS = ("_x", "_v", "_w", "_acc", "_alpha", "_radius", "_mass", "_inertia",
+                    "_mat", "_fixed", "_active", "_ids")
 #: Below this many particles the kernels run on one thread (parallel start-up costs more).
 PARALLEL_MIN_PARTICLES = 4000
 
@@ -122,6 +127,11 @@ class Simulation:
     speed_limit : float, optional
         A particle faster than this (m/s) stops the run (default: half the smallest radius
         per step, beyond which contacts cannot be resolved).
+    cell_order : bool, optional
+        Keep the state arrays sorted by neighbour cell (re-sorted every
+        ``SORT_EVERY`` rebuilds) for memory locality; about 2× faster force loops on a
+        large packing given in random order. Default: on from 4000 particles. Public
+        arrays and outputs are always in the original particle order.
     """
 
     def __init__(self, materials: Sequence[Material], interactions: Sequence[InteractionPair],
@@ -130,7 +140,7 @@ class Simulation:
                  gravity=(0.0, 0.0, -9.81), rolling_model: str = "A",
                  domain_min=None, domain_max=None, skin: float | None = None,
                  rolling_damping: float = 0.3, max_impact_speed: float | None = None,
-                 speed_limit: float | None = None):
+                 speed_limit: float | None = None, cell_order: bool | None = None):
         self.materials = list(materials)
         self.interactions = list(interactions)
         names = [m.name for m in self.materials]
@@ -237,8 +247,12 @@ class Simulation:
             "inertia": 0.4 * mass * rad**2, "mat": mat, "fixed": fixed,
             "active": np.ones(n, bool),
         }
+        state["ids"] = np.arange(n, dtype=np.int64)
+        if cell_order is None:
+            cell_order = n >= PARALLEL_MIN_PARTICLES
         self._init_common(state, table, wa, dt=dt, skin=float(skin), domain_lo=domain_lo,
-                          domain_hi=domain_hi, speed_limit=speed_limit)
+                          domain_hi=domain_hi, speed_limit=speed_limit,
+                          cell_order=bool(cell_order))
         self._check_fixed_overlaps()
         self._check_contact_time(max_impact_speed)
         # first force evaluation (no kick, no history increment)
@@ -273,7 +287,7 @@ class Simulation:
         return table
 
     def _init_common(self, state, table, wa: WallArrays, *, dt, skin, domain_lo, domain_hi,
-                     speed_limit):
+                     speed_limit, cell_order):
         self._x = state["x"]
         self._v = state["v"]
         self._w = state["w"]
@@ -283,6 +297,8 @@ class Simulation:
         self._mat = state["mat"]
         self._fixed = state["fixed"]
         self._active = state["active"]
+        self._ids = state["ids"]
+        self.cell_order = cell_order
         n = self._x.shape[0]
         self._acc = state.get("acc", np.zeros((n, 3)))
         self._alpha = state.get("alpha", np.zeros((n, 3)))
@@ -364,9 +380,40 @@ class Simulation:
             warnings.warn(self.contact_time_note, stacklevel=3)
 
     # ------------------------------------------------------------------ kernels
+    def _sort_particles(self, lo, size, dims) -> None:
+        """Permute the particles into cell order, carrying the pair lists and history along."""
+        n = self._x.shape[0]
+        cell = np.floor((self._x - lo) / size).astype(np.int64)
+        cell = np.clip(cell, 0, dims - 1)
+        key = (cell[:, 2] * dims[1] + cell[:, 1]) * dims[0] + cell[:, 0]
+        key[~self._active] = np.iinfo(np.int64).max     # removed particles last
+        perm = np.argsort(key, kind="stable")           # new slot s holds old particle perm[s]
+        if np.array_equal(perm, np.arange(n)):
+            return
+        inv = np.empty(n, np.int64)
+        inv[perm] = np.arange(n)
+        for name in _PARTICLE_ARRAYS:
+            setattr(self, name, np.ascontiguousarray(getattr(self, name)[perm]))
+        # pairs: rename, keep i < j (a swap reverses both springs), re-sort into CSR by i
+        a, b = inv[self._pi], inv[self._pj]
+        hist = self._hist.copy()
+        swap = a > b
+        a[swap], b[swap] = b[swap], a[swap]
+        hist[swap] *= -1.0
+        order = np.lexsort((b, a))
+        self._pi, self._pj, self._hist = a[order], b[order], hist[order]
+        self._start = np.concatenate(([0], np.cumsum(np.bincount(self._pi, minlength=n))))
+        # wall pairs: CSR by owner particle
+        owner = inv[np.repeat(np.arange(n), np.diff(self._wstart))]
+        order = np.argsort(owner, kind="stable")
+        self._welem, self._whist = self._welem[order], self._whist[order]
+        self._wstart = np.concatenate(([0], np.cumsum(np.bincount(owner, minlength=n))))
+
     def _rebuild(self) -> None:
         lo, size, dims = grid_for(self._x, self._active, self._cell_min,
                                   max(64, 4 * self._x.shape[0]))
+        if self.cell_order and self.n_rebuilds % SORT_EVERY == 0:
+            self._sort_particles(lo, size, dims)
         start, pi, pj, hist = build_pairs(self._x, self._radius, self._active, lo, size, dims,
                                           self._reach, self._start, self._pj, self._hist)
         self._start, self._pi, self._pj, self._hist = start, pi, pj, hist
@@ -443,26 +490,36 @@ class Simulation:
         """Number of particles still in the domain."""
         return int(self._active.sum())
 
+    def _original(self, arr: np.ndarray) -> np.ndarray:
+        """``arr`` (internal order) in the original particle order (a new array)."""
+        out = np.empty_like(arr)
+        out[self._ids] = arr
+        return out
+
     @property
     def active(self) -> np.ndarray:
         """(N,) bool: which of the original particles are still in the domain."""
-        return self._active.copy()
+        return self._original(self._active)
 
     @property
     def positions(self) -> np.ndarray:
-        return self._x[self._active].copy()
+        """Positions (n_particles, 3) of the particles still in the domain, original order, m."""
+        return self._original(self._x)[self.active]
 
     @property
     def velocities(self) -> np.ndarray:
-        return self._v[self._active].copy()
+        """Velocities (n_particles, 3), m/s."""
+        return self._original(self._v)[self.active]
 
     @property
     def angular_velocities(self) -> np.ndarray:
-        return self._w[self._active].copy()
+        """Angular velocities (n_particles, 3), rad/s."""
+        return self._original(self._w)[self.active]
 
     @property
     def radii(self) -> np.ndarray:
-        return self._radius[self._active].copy()
+        """Radii (n_particles,), m."""
+        return self._original(self._radius)[self.active]
 
     @property
     def n_pairs(self) -> int:
@@ -476,10 +533,10 @@ class Simulation:
                      + 0.5 * np.sum(self._inertia[a] * np.sum(self._w[a] ** 2, axis=1)))
 
     def _frame(self):
-        x = self._x.copy()
-        v = self._v.copy()
-        w = self._w.copy()
-        gone = ~self._active
+        x = self._original(self._x)
+        v = self._original(self._v)
+        w = self._original(self._w)
+        gone = ~self.active
         x[gone] = np.nan
         v[gone] = np.nan
         w[gone] = np.nan
@@ -525,7 +582,7 @@ class Simulation:
         if out_dir is not None:
             out_path = Path(out_dir)
             out_path.mkdir(parents=True, exist_ok=True)
-            writer = dem_io.TrajectoryWriter(out_path, self._radius, vtu=vtu)
+            writer = dem_io.TrajectoryWriter(out_path, self._original(self._radius), vtu=vtu)
             writer.append(self.time, *self._frame())
         stopped = "t_end"
         bar = _Progress(self, n_start, n_end) if progress else None
@@ -570,7 +627,7 @@ class Simulation:
         arrays = {
             "x": self._x, "v": self._v, "w": self._w, "acc": self._acc, "alpha": self._alpha,
             "radius": self._radius, "mass": self._mass, "inertia": self._inertia,
-            "mat": self._mat, "fixed": self._fixed, "active": self._active,
+            "mat": self._mat, "fixed": self._fixed, "active": self._active, "ids": self._ids,
             "x_ref": self._x_ref, "start": self._start, "pi": self._pi, "pj": self._pj,
             "hist": self._hist, "wstart": self._wstart, "welem": self._welem,
             "whist": self._whist, "table": self._table, "gravity": self.gravity,
@@ -584,6 +641,7 @@ class Simulation:
             "interactions": [asdict(ip) for ip in self.interactions],
             "dt": self.dt, "skin": self.skin, "rolling_model": self.rolling_model,
             "rolling_damping": self.rolling_damping, "speed_limit": self.speed_limit,
+            "cell_order": self.cell_order,
             "step_count": self.step_count, "n_removed": self.n_removed,
             "n_rebuilds": self.n_rebuilds, "rayleigh_time_step": self.rayleigh_time_step,
             "contact_time_note": self.contact_time_note,
@@ -611,12 +669,12 @@ class Simulation:
                         bounds=arrays["wall_bounds"])
         state = {k: np.ascontiguousarray(arrays[k]) for k in
                  ("x", "v", "w", "acc", "alpha", "radius", "mass", "inertia", "mat",
-                  "fixed", "active")}
+                  "fixed", "active", "ids")}
         self.rayleigh_time_step = float(meta["rayleigh_time_step"])
         self.contact_time_note = meta.get("contact_time_note")
         self._init_common(state, arrays["table"], wa, dt=meta["dt"], skin=meta["skin"],
                           domain_lo=arrays["domain_lo"], domain_hi=arrays["domain_hi"],
-                          speed_limit=meta["speed_limit"])
+                          speed_limit=meta["speed_limit"], cell_order=bool(meta["cell_order"]))
         self.step_count = int(meta["step_count"])
         self.n_removed = int(meta["n_removed"])
         self.n_rebuilds = int(meta["n_rebuilds"])
