@@ -230,3 +230,16 @@ def test_contact_time_warning():
     with pytest.warns(UserWarning, match="fewer than 10 steps per Hertz contact"):
         _simple(particles=ParticleSet([[0, 0, 0.01]], [R], "rubber", velocity=[[0, 0, -50.0]]),
                 dt_rayleigh_fraction=0.9)
+
+
+def test_results_do_not_depend_on_thread_count():
+    """Race-free kernels: one thread and two threads give bit-identical runs."""
+    import numba
+
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("needs two numba threads")
+    one, two = _dense_sim(), _dense_sim()
+    one.run(300 * one.dt, threads=1)
+    two.run(300 * two.dt, threads=2)
+    for name in ("_x", "_v", "_w", "_hist", "_whist"):
+        np.testing.assert_array_equal(getattr(one, name), getattr(two, name), err_msg=name)
