@@ -45,12 +45,21 @@ def run_impact(kind, e, *, mu=0.0, vt=0.0, dt=None):
         walls = [PlaneWall(point=(0, 0, 0), normal=(0, 0, 1), material="steel")]
         overlap = lambda s: R - s._x[0, 2]
         _, t_c = hertz(MASS, R, e_star(RUBBER, STEEL), V)
-    dt = dt or t_c / 2000
+    dt = dt or t_c / 1937.3     # not a divisor of t_c: the duration is measured, not given
     sim = Simulation([RUBBER, STEEL], [ip_pp, ip_pw], ps, walls, dt=dt, gravity=(0, 0, 0))
     deltas = []
     sim.run(1.5 * t_c + 2 * gap / V, check_every=dt,
             stop_when=lambda s: deltas.append(overlap(s)) or False)
     return sim, np.array(deltas), dt
+
+
+def contact_duration(deltas, dt):
+    """Time between the overlap's zero crossings, linearly interpolated between steps."""
+    inside = np.flatnonzero(deltas > 0)
+    k0, k1 = inside[0], inside[-1]
+    t_in = (k0 - 1) + (-deltas[k0 - 1]) / (deltas[k0] - deltas[k0 - 1])
+    t_out = k1 + deltas[k1] / (deltas[k1] - deltas[k1 + 1])
+    return (t_out - t_in) * dt
 
 
 @pytest.mark.parametrize("kind", ["binary", "wall"])
@@ -63,12 +72,12 @@ def test_hertz_elastic_impact(kind):
         d_max, t_c = hertz(MASS, R, e_star(RUBBER, STEEL), V)
         speed = sim.velocities[0, 2]
     assert deltas.max() == pytest.approx(d_max, rel=0.01)
-    duration = np.count_nonzero(deltas > 0) * dt
+    duration = contact_duration(deltas, dt)
     assert duration == pytest.approx(t_c, rel=0.01)
     assert speed == pytest.approx(V, rel=0.005)        # rebound speed = impact speed
     # and much tighter than the issue asks, as a regression guard on the integrator
     assert deltas.max() == pytest.approx(d_max, rel=1e-3)
-    assert duration == pytest.approx(t_c, rel=2e-3)
+    assert duration == pytest.approx(t_c, rel=1e-3)
 
 
 @pytest.mark.parametrize("e", [0.2, 0.5, 0.8])
