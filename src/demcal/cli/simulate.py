@@ -1,7 +1,93 @@
-"""CLI verbs of this area (`demcal simulate ...`); filled in by the area's issue."""
+"""``demcal simulate SCENE.toml --out DIR``: run an explicit scene (DESIGN §8).
+
+A thin layer: :func:`demcal.config.scene.load_scene` checks the file,
+:func:`~demcal.config.scene.build_simulation` builds the engine objects, and
+``Simulation.run`` writes ``DIR/trajectory.npz``, ``DIR/vtk/`` and ``DIR/result.json``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import sys
+from pathlib import Path
 
 import typer
 
+from demcal.errors import SimulationError
+
+
+def run_scene(scene_path: Path, out: Path, *, progress: bool = True) -> dict:
+    """Run the scene file ``scene_path`` into ``out`` and return the content of result.json."""
+    from demcal.config.scene import build_simulation, load_scene
+    from demcal.dem.io import write_result_json
+
+    scene = load_scene(scene_path)
+    sim = build_simulation(scene)
+    out.mkdir(parents=True, exist_ok=True)
+    settings = scene.simulation
+    run = sim.run(
+        settings.t_end,
+        output_every=settings.output_interval,
+        out_dir=out,
+        progress=progress,
+    )
+    result_path = out / "result.json"
+    result: dict = {}
+    if result_path.is_file():  # the engine's own record; keep what it says and add ours
+        try:
+            result = json.loads(result_path.read_text(encoding="utf-8"))
+        except json.JSONDecodeError:
+            result = {}
+    result.update(dataclasses.asdict(run) if dataclasses.is_dataclass(run) else dict(run))
+    result.update(
+        scene=str(scene_path),
+        dt=float(sim.dt),
+        rolling_model=settings.rolling_model,
+        t_end=settings.t_end,
+        output_every=settings.output_interval,
+        outputs={"trajectory": "trajectory.npz", "vtk": "vtk/particles.pvd"},
+    )
+    write_result_json(result_path, result)
+    return result
+
 
 def register(app: typer.Typer) -> None:
-    """Add this area's verbs to the root app (none yet)."""
+    """Add ``demcal simulate`` to the root app."""
+
+    @app.command("simulate")
+    def simulate(
+        scene: Path = typer.Argument(..., help="Scene file (TOML); see docs/simulate.md."),
+        out: Path = typer.Option(..., "--out", "-o", help="Output directory (created)."),
+        as_json: bool = typer.Option(False, "--json", help="Print result.json to stdout."),
+        progress: bool = typer.Option(
+            True, "--progress/--no-progress", help="Show a progress bar (off with --json)."
+        ),
+    ) -> None:
+        """Run a DEM scene: trajectory.npz, a VTU series (vtk/) and result.json in OUT."""
+        try:
+            result = run_scene(scene, out, progress=progress and not as_json)
+        except SimulationError as exc:
+            typer.echo(f"error: {exc}", err=True)
+            sys.exit(1)
+        if as_json:
+            typer.echo(json.dumps(result, indent=2))
+            return
+        from rich.console import Console
+        from rich.table import Table
+
+        table = Table(title=f"demcal simulate {scene}", show_header=False)
+        for key, label, fmt in (
+            ("steps", "steps", "{:d}"),
+            ("simulated_time_s", "simulated time (s)", "{:.6g}"),
+            ("wall_time_s", "wall time (s)", "{:.3g}"),
+            ("dt", "time step (s)", "{:.3g}"),
+            ("n_particles", "particles", "{:d}"),
+            ("n_removed", "removed (left the domain)", "{:d}"),
+            ("stopped_because", "stopped because", "{}"),
+            ("rolling_model", "rolling friction model", "{}"),
+        ):
+            if key in result and result[key] is not None:
+                table.add_row(label, fmt.format(result[key]))
+        table.add_row("output", str(out))
+        Console().print(table)
