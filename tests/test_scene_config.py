@@ -338,3 +338,31 @@ def test_scene_is_not_modified_by_checks():
     before = copy.deepcopy(data)
     scene_from_dict(data)
     assert data == before
+
+
+def test_build_simulation_from_scene():
+    from demcal.config.scene import build_simulation
+
+    data = base_scene()
+    del data["simulation"]["dt"]
+    data["simulation"].update(dt_rayleigh_fraction=0.2, rolling_model="C", gravity=[0, 0, -1.0])
+    data["particles"][0].update(fixed=True, velocity=[1.0, 0, 0])
+    data["lattices"] = [{"material": "glass", "radius": 2e-3, "origin": [0.1, 0.1, 0.1],
+                         "counts": [3, 2, 1], "velocity": [0, 0, -0.5]}]
+    data["walls"].append({"type": "cone", "material": "steel", "center": [0, 0, 0.2],
+                          "radius_bottom": 0.01, "radius_top": 0.05, "height": 0.05})
+    sim = build_simulation(scene_from_dict(data))
+    assert sim.n_particles == 7
+    assert sim.rolling_model == "C"
+    # dt = 0.2 × Rayleigh step of the smallest particle (r = 2 mm), DESIGN §3.
+    g, rho, nu = GLASS["shear_modulus"], GLASS["density"], GLASS["poisson"]
+    t_r = math.pi * 2e-3 * math.sqrt(rho / g) / (0.1631 * nu + 0.8766)
+    assert sim.dt == pytest.approx(0.2 * t_r, rel=1e-12)
+    pos = sim.positions
+    np.testing.assert_allclose(pos[0], [0, 0, 0.02])
+    np.testing.assert_allclose(pos[1:, 2], 0.1)
+    np.testing.assert_allclose(sorted(set(np.round(pos[1:, 0], 9))), [0.1, 0.10404, 0.10808])
+    np.testing.assert_allclose(sim.radii, [0.01] + [2e-3] * 6)
+    v = sim.velocities
+    np.testing.assert_allclose(v[0], 0.0)  # a fixed particle does not move
+    np.testing.assert_allclose(v[1:], np.tile([0, 0, -0.5], (6, 1)))

@@ -31,6 +31,8 @@ def run_scene(scene_path: Path, out: Path, *, progress: bool = True) -> dict:
         output_every=settings.output_interval,
         out_dir=out,
         progress=progress,
+        vtu=settings.vtu,
+        checkpoint_every=settings.checkpoint_every,
     )
     result_path = out / "result.json"
     result: dict = {}

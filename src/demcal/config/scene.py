@@ -58,6 +58,8 @@ class SimulationSettings(StrictModel):
     rolling_model: Literal["A", "C"] = "A"
     domain_min: FiniteVec3 | None = None
     domain_max: FiniteVec3 | None = None
+    vtu: bool = True
+    checkpoint_every: PositiveFloat | None = None
 
     @model_validator(mode="after")
     def _check(self) -> "SimulationSettings":
