@@ -253,10 +253,10 @@ class Simulation:
         self._init_common(state, table, wa, dt=dt, skin=float(skin), domain_lo=domain_lo,
                           domain_hi=domain_hi, speed_limit=speed_limit,
                           cell_order=bool(cell_order))
-        self._check_fixed_overlaps()
         self._check_contact_time(max_impact_speed)
-        # first force evaluation (no kick, no history increment)
         self._rebuild()
+        self._check_fixed_overlaps()
+        # first force evaluation (no kick, no history increment)
         self._forces(first=True)
 
     # ------------------------------------------------------------------ construction
@@ -337,16 +337,17 @@ class Simulation:
         self._rolling_id = ROLLING_MODELS[self.rolling_model]
 
     def _check_fixed_overlaps(self) -> None:
-        fx = np.flatnonzero(self._fixed)
-        if len(fx) < 2:
+        """Two fixed particles that overlap can never separate: a scene error."""
+        pi, pj = self._pi, self._pj
+        both = self._fixed[pi] & self._fixed[pj]
+        if not np.any(both):
             return
-        for k, i in enumerate(fx[:-1]):
-            others = fx[k + 1:]
-            d = np.linalg.norm(self._x[others] - self._x[i], axis=1)
-            bad = d < self._radius[others] + self._radius[i]
-            if np.any(bad):
-                j = others[np.argmax(bad)]
-                raise InputError(f"fixed particles {i} and {j} overlap")
+        pi, pj = pi[both], pj[both]
+        d = np.linalg.norm(self._x[pj] - self._x[pi], axis=1)
+        bad = np.flatnonzero(d < self._radius[pi] + self._radius[pj])
+        if len(bad):
+            i, j = sorted((int(self._ids[pi[bad[0]]]), int(self._ids[pj[bad[0]]])))
+            raise InputError(f"fixed particles {i} and {j} overlap")
 
     def _check_contact_time(self, max_impact_speed) -> None:
         """Warn when dt gives fewer than 10 steps per Hertz contact at the largest speed."""
