@@ -243,3 +243,34 @@ def test_results_do_not_depend_on_thread_count():
     two.run(300 * two.dt, threads=2)
     for name in ("_x", "_v", "_w", "_hist", "_whist"):
         np.testing.assert_array_equal(getattr(one, name), getattr(two, name), err_msg=name)
+
+
+def test_wall_candidates_match_brute_force_with_a_mesh():
+    """Binning wall elements into cells finds exactly the brute-force candidates."""
+    from demcal.dem.walls import DiscWall, MeshWall, wall_distance
+
+    # a closed cube of 12 triangles around the particles, subdivided faces make it finer
+    h = 0.025
+    v = np.array([[x, y, z] for z in (0, 2 * h) for y in (-h, h) for x in (-h, h)], float)
+    quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+    faces = [t for a, b, c, d in quads for t in ((a, b, c), (a, c, d))]
+    walls = [MeshWall(v, np.array(faces), "steel"),
+             DiscWall(center=(0, 0, 0.01), normal=(0, 0, 1), radius=0.008, material="steel"),
+             PlaneWall(point=(0, 0, 0), normal=(0, 0, 1), material="steel")]
+    pos, vel = lattice(4, 2.4 * R, R + 2e-4, seed=5, speed=0.5, jitter=1e-3)
+    pos = pos[np.abs(pos[:, 2] - 0.01) > R + 1e-3]          # none starting inside the disc
+    sim = Simulation([RUBBER, STEEL], pairs(0.4, 0.5, 0.1, 0.5, 0.2),
+                     ParticleSet(pos, np.full(len(pos), R), "rubber", velocity=vel[:len(pos)]),
+                     walls)
+    sim.run(300 * sim.dt)
+    wa = sim._wa
+    got = {(i, int(e)) for i in range(len(pos))
+           for e in sim._welem[sim._wstart[i]:sim._wstart[i + 1]]}
+    want = set()
+    for i in range(len(pos)):
+        for e in range(len(wa.kind)):
+            d = wall_distance(wa.kind[e], wa.params[e], *sim._x_ref[i])[0]
+            if -R < d < R + sim._reach:
+                want.add((i, e))
+    assert got == want
+    assert len({e for _, e in got}) > 5      # several triangles, the disc and the plane

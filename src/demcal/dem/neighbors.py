@@ -154,17 +154,105 @@ def reverse_index(n, pj):
     return rev_start, rev
 
 
+@numba.njit(cache=True, error_model="numpy")
+def bin_wall_elements(bounds, margin, lo, cell_size, dims):
+    """Cell → wall elements whose bounds, grown by ``margin``, reach into the cell.
+
+    Elements unbounded on some axis (planes) go to a global list instead. Returns
+    ``(global_elems, cell_start (ncell + 1), cell_elems)``.
+    """
+    nx, ny, nz = dims[0], dims[1], dims[2]
+    ncell = nx * ny * nz
+    n_el = bounds.shape[0]
+    lo_c = np.zeros((n_el, 3), np.int64)
+    hi_c = np.full((n_el, 3), -1, np.int64)
+    n_glob = 0
+    for e in range(n_el):
+        finite = True
+        for k in range(6):
+            if not np.isfinite(bounds[e, k]):
+                finite = False
+        if not finite:
+            n_glob += 1
+            continue
+        empty = False
+        for k in range(3):
+            a = int(np.floor((bounds[e, k] - margin - lo[k]) / cell_size))
+            b = int(np.floor((bounds[e, k + 3] + margin - lo[k]) / cell_size))
+            a = max(a, 0)
+            b = min(b, dims[k] - 1)
+            if a > b:
+                empty = True
+            lo_c[e, k] = a
+            hi_c[e, k] = b
+        if empty:          # nowhere near any particle
+            hi_c[e, 0] = -1
+    glob = np.empty(n_glob, np.int64)
+    counts = np.zeros(ncell + 1, np.int64)
+    g = 0
+    for sweep in range(2):
+        if sweep == 1:
+            for c in range(ncell):
+                counts[c + 1] += counts[c]
+            items = np.empty(counts[ncell], np.int64)
+            fill = counts[:ncell].copy()
+        else:
+            items = np.empty(0, np.int64)
+            fill = np.empty(0, np.int64)
+        for e in range(n_el):
+            finite = True
+            for k in range(6):
+                if not np.isfinite(bounds[e, k]):
+                    finite = False
+            if not finite:
+                if sweep == 0:
+                    glob[g] = e
+                    g += 1
+                continue
+            if hi_c[e, 0] < lo_c[e, 0]:
+                continue
+            for cz in range(lo_c[e, 2], hi_c[e, 2] + 1):
+                for cy in range(lo_c[e, 1], hi_c[e, 1] + 1):
+                    for cx in range(lo_c[e, 0], hi_c[e, 0] + 1):
+                        c = (cz * ny + cy) * nx + cx
+                        if sweep == 0:
+                            counts[c + 1] += 1
+                        else:
+                            items[fill[c]] = e
+                            fill[c] += 1
+    return glob, counts, items
+
+
+@numba.njit(cache=True, inline="always")
+def _wall_candidate(x, i, r, lim, e, kind, params, bounds):
+    """Is element ``e`` within ``lim`` of particle ``i``'s centre (bounding box first)?"""
+    if (x[i, 0] < bounds[e, 0] - lim or x[i, 0] > bounds[e, 3] + lim
+            or x[i, 1] < bounds[e, 1] - lim or x[i, 1] > bounds[e, 4] + lim
+            or x[i, 2] < bounds[e, 2] - lim or x[i, 2] > bounds[e, 5] + lim):
+        return False
+    dist, _, _, _ = wall_distance(kind[e], params[e], x[i, 0], x[i, 1], x[i, 2])
+    return dist < lim and dist > -r
+
+
 @numba.njit(cache=True, parallel=True, error_model="numpy")
 def build_wall_pairs(x, radius, active, kind, params, bounds, reach,
-                     old_start, old_e, old_hist):
+                     old_start, old_e, old_hist, lo, cell_size, dims):
     """Particle–wall-element candidates (distance < r + ``reach``), CSR by particle.
 
+    Elements are binned into the particle cell grid (``lo``, ``cell_size``, ``dims``, which
+    must cover every active particle), so each particle tests only the elements near its
+    cell plus the unbounded ones (planes): the cost does not grow with the size of a mesh.
     A plane's signed distance counts too: a particle behind a plane but within its own
     radius of it (tunnelled through) is kept as a candidate, to be pushed back.
-    Returns ``(start, elem, hist)``.
+    Returns ``(start, elem, hist)``; each particle's elements in increasing order.
     """
     n = x.shape[0]
-    n_el = kind.shape[0]
+    r_max = 0.0
+    for i in range(n):
+        if active[i]:
+            r_max = max(r_max, radius[i])
+    glob, cstart, citems = bin_wall_elements(bounds, r_max + reach, lo, cell_size, dims)
+    nx, ny, nz = dims[0], dims[1], dims[2]
     counts = np.zeros(n + 1, np.int64)
     for sweep in range(2):
         if sweep == 1:
@@ -180,25 +268,35 @@ def build_wall_pairs(x, radius, active, kind, params, bounds, reach,
                 continue
             r = radius[i]
             lim = r + reach
+            cx = min(max(int((x[i, 0] - lo[0]) / cell_size), 0), nx - 1)
+            cy = min(max(int((x[i, 1] - lo[1]) / cell_size), 0), ny - 1)
+            cz = min(max(int((x[i, 2] - lo[2]) / cell_size), 0), nz - 1)
+            c = (cz * ny + cy) * nx + cx
             found = 0
             pos = counts[i] if sweep == 1 else 0
-            for e in range(n_el):
-                if (x[i, 0] < bounds[e, 0] - lim or x[i, 0] > bounds[e, 3] + lim
-                        or x[i, 1] < bounds[e, 1] - lim or x[i, 1] > bounds[e, 4] + lim
-                        or x[i, 2] < bounds[e, 2] - lim or x[i, 2] > bounds[e, 5] + lim):
+            # merge the two increasing lists (global, this cell's) so the order is by element
+            a = 0
+            b = cstart[c]
+            b_end = cstart[c + 1]
+            while a < glob.shape[0] or b < b_end:
+                if b >= b_end or (a < glob.shape[0] and glob[a] < citems[b]):
+                    e = glob[a]
+                    a += 1
+                else:
+                    e = citems[b]
+                    b += 1
+                if not _wall_candidate(x, i, r, lim, e, kind, params, bounds):
                     continue
-                dist, _, _, _ = wall_distance(kind[e], params[e], x[i, 0], x[i, 1], x[i, 2])
-                if dist < lim and dist > -r:
-                    if sweep == 0:
-                        found += 1
-                    else:
-                        elem[pos] = e
-                        for k in range(old_start[i], old_start[i + 1]):
-                            if old_e[k] == e:
-                                for h in range(old_hist.shape[1]):
-                                    hist[pos, h] = old_hist[k, h]
-                                break
-                        pos += 1
+                if sweep == 0:
+                    found += 1
+                else:
+                    elem[pos] = e
+                    for k in range(old_start[i], old_start[i + 1]):
+                        if old_e[k] == e:
+                            for h in range(old_hist.shape[1]):
+                                hist[pos, h] = old_hist[k, h]
+                            break
+                    pos += 1
             if sweep == 0:
                 counts[i + 1] = found
     return counts, elem, hist

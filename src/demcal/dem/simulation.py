@@ -428,7 +428,7 @@ class Simulation:
         wa = self._wa
         self._wstart, self._welem, self._whist = build_wall_pairs(
             self._x, self._radius, self._active, wa.kind, wa.params, wa.bounds, self._reach,
-            self._wstart, self._welem, self._whist)
+            self._wstart, self._welem, self._whist, lo, size, dims)
         self._x_ref = self._x.copy()
         self.n_rebuilds += 1
 
