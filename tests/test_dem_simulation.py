@@ -274,3 +274,12 @@ def test_wall_candidates_match_brute_force_with_a_mesh():
                 want.add((i, e))
     assert got == want
     assert len({e for _, e in got}) > 5      # several triangles, the disc and the plane
+
+
+def test_blow_up_of_a_deeply_overlapping_start_is_caught():
+    """No injected NaN: a 50 % overlap at dt = T_R throws a particle beyond the speed limit."""
+    ps = ParticleSet([[0, 0, 0], [R, 0, 0]], [R, R], "rubber")
+    sim = Simulation([RUBBER], [InteractionPair(("rubber", "rubber"), 0.9, 0.5, 0.1)], ps,
+                     dt_rayleigh_fraction=1.0, gravity=(0, 0, 0))
+    with pytest.raises(SimulationError, match="too large for the shear modulus"):
+        sim.run(100 * sim.dt)
