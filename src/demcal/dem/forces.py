@@ -23,7 +23,7 @@ import numba
 import numpy as np
 from numba import prange
 
-from demcal.dem.contact import contact, jkr_length
+from demcal.dem.contact import DELTA_CUTOFF, contact, jkr_length
 from demcal.dem.walls import wall_distance
 
 T_E, T_G, T_BETA, T_MUS, T_MUR, T_GAMMA, T_DEFINED = range(7)
@@ -53,8 +53,10 @@ def pair_forces(x, v, w, radius, mass, inertia, mat, table, pi, pj, ell, hist,
         mj = mat[j]
         gamma = table[mi, mj, T_GAMMA]
         touch = False
-        if d > 0.0 and (delta >= 0.0 or gamma > 0.0):
-            r_eff = ri * rj / (ri + rj)
+        r_eff = ri * rj / (ri + rj)
+        # quick range test first (δ_c = Δ_c L²/R*; 0 for Hertz): most candidates of a
+        # loose region are out of range
+        if d > 0.0 and delta >= DELTA_CUTOFF * ell[k] * ell[k] / r_eff:
             inv = 1.0 / d
             nx = dx * inv
             ny = dy * inv
