@@ -146,6 +146,9 @@ class Simulation:
         names = [m.name for m in self.materials]
         if not self.materials:
             raise InputError("no materials given")
+        for m in self.materials:
+            if not isinstance(m, Material):
+                raise InputError(f"material is not a Material: {m!r}")
         if len(set(names)) != len(names):
             dup = next(n for n in names if names.count(n) > 1)
             raise InputError(f"material {dup!r} defined twice")
