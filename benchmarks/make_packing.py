@@ -96,14 +96,18 @@ class Overlaps:
         return self.force, energy, n_contacts, sum_ov
 
 
-def fire(x, overlaps, *, f_tol, max_steps, dt0=0.1):
+def fire(x, overlaps, *, f_tol, max_steps, dt0=0.1, verbose=False):
     """FIRE minimisation of the overlap energy (Bitzek et al. 2006): (x, contacts, Σ overlap, steps)."""
     v = np.zeros_like(x)
     dt, alpha, n_pos = dt0, 0.1, 0
     for step in range(max_steps):
         f, energy, n_contacts, sum_ov = overlaps(x)
-        if np.max(np.abs(f)) < f_tol:
+        fmax = np.max(np.abs(f))
+        if fmax < f_tol:
             break
+        if verbose and step % 2000 == 0:
+            print(f"  FIRE step {step}: max force {fmax:.2e}, contacts/particle "
+                  f"{2 * n_contacts / len(x):.2f}", flush=True)
         p = np.sum(f * v)
         if p > 0:
             v = (1 - alpha) * v + alpha * np.linalg.norm(v) / np.linalg.norm(f) * f
@@ -120,12 +124,14 @@ def fire(x, overlaps, *, f_tol, max_steps, dt0=0.1):
     return x, n_contacts, sum_ov, step + 1
 
 
-def make_packing(n, seed=1, overlap=2e-3, phi=0.62, verbose=True):
+def make_packing(n, seed=1, overlap=2e-3, phi=0.62, verbose=True, f_tol=0.05, max_steps=15000):
     """Jam n spheres in a cubic box; return (x, r, box, phi, contacts per particle), SI units.
 
     Random start at packing fraction ``phi`` (a quench from a random state, O'Hern 2003),
     FIRE minimisation, then small compressions / decompressions (warm started) until the mean
-    overlap of the contacts lies within a factor 1.5 of ``overlap`` × mean radius.
+    overlap of the contacts lies within a factor 1.5 of ``overlap`` × mean radius. Each
+    minimisation stops when no force exceeds ``f_tol`` × the target overlap (units: overlap
+    stiffness 1) or after ``max_steps``; the DEM run relaxes what is left.
     """
     rng = np.random.default_rng(seed)
     r = truncated_normal(rng, n, 1e-3, 1e-4)
@@ -136,7 +142,8 @@ def make_packing(n, seed=1, overlap=2e-3, phi=0.62, verbose=True):
     t0 = time.perf_counter()
     for _ in range(60):
         overlaps = Overlaps(r_u, [side] * 3, skin=0.4)
-        x, n_contacts, sum_ov, steps = fire(x, overlaps, f_tol=1e-2 * overlap, max_steps=30000)
+        x, n_contacts, sum_ov, steps = fire(x, overlaps, f_tol=f_tol * overlap,
+                                            max_steps=max_steps, verbose=verbose)
         mean_ov = sum_ov / max(n_contacts, 1)
         z = 2 * n_contacts / n
         if verbose:
