@@ -103,3 +103,39 @@ def test_oblique_sliding_impact_on_wall():
     assert v[2] == pytest.approx(V, rel=0.005)
     assert v[0] == pytest.approx(vt - 2 * mu * V, rel=0.01 * (2 * mu * V) / vt)
     assert w[1] == pytest.approx(5 * mu * V / R, rel=0.01)     # spin about +y: rolling along +x
+
+
+def _mesh_floor(kind):
+    from demcal.dem.walls import MeshWall
+
+    h = 0.05
+    if kind == "flat":      # two triangles, the diagonal through the origin
+        v = np.array([[-h, -h, 0], [h, -h, 0], [h, h, 0], [-h, h, 0]], float)
+        f = np.array([[0, 1, 2], [0, 2, 3]])
+    else:                   # a fan of 8 triangles around the origin (a shared vertex)
+        ang = np.linspace(0, 2 * np.pi, 9)[:-1]
+        v = np.vstack([[0, 0, 0], np.c_[h * np.cos(ang), h * np.sin(ang), np.zeros(8)]])
+        f = np.array([[0, 1 + k, 1 + (k + 1) % 8] for k in range(8)])
+    return MeshWall(v, f, "steel")
+
+
+@pytest.mark.parametrize("kind, where", [("flat", (0.0, 0.0)), ("flat", (1e-9, 0.0)),
+                                         ("flat", (3e-4, 0.0)), ("fan", (0.0, 0.0))])
+def test_impact_on_a_triangle_mesh_equals_the_plane(kind, where):
+    """On a shared edge or vertex of a flat mesh a sphere must feel one contact, not two."""
+    def impact(walls):
+        ps = ParticleSet(position=[[where[0], where[1], R + 1e-5]], radius=[R], material="rubber",
+                         velocity=[[0, 0, -V]])
+        ips = [InteractionPair(("rubber", "rubber"), 0.5, 0.3, 0.0),
+               InteractionPair(("rubber", "steel"), 0.5, 0.3, 0.0)]
+        _, t_c = hertz(MASS, R, e_star(RUBBER, STEEL), V)
+        dt = t_c / 500
+        sim = Simulation([RUBBER, STEEL], ips, ps, walls, dt=dt, gravity=(0, 0, 0))
+        lowest = []
+        sim.run(1.5 * t_c, check_every=dt, stop_when=lambda s: lowest.append(s._x[0, 2]) or False)
+        return min(lowest), sim.velocities[0]
+
+    z_plane, v_plane = impact([PlaneWall(point=(0, 0, 0), normal=(0, 0, 1), material="steel")])
+    z_mesh, v_mesh = impact([_mesh_floor(kind)])
+    assert R - z_mesh == pytest.approx(R - z_plane, rel=1e-6)
+    np.testing.assert_allclose(v_mesh, v_plane, atol=1e-9)

@@ -24,7 +24,7 @@ import numpy as np
 from numba import prange
 
 from demcal.dem.contact import DELTA_CUTOFF, contact, jkr_length
-from demcal.dem.walls import wall_distance
+from demcal.dem.walls import TRIANGLE, wall_distance
 
 T_E, T_G, T_BETA, T_MUS, T_MUR, T_GAMMA, T_DEFINED = range(7)
 N_TABLE = 7
@@ -109,10 +109,77 @@ def pair_forces(x, v, w, radius, mass, inertia, mat, table, pi, pj, ell, hist,
             out_a[k] = 0.0
 
 
+#: Two triangle contacts of one mesh are the same contact when their normals differ by less
+#: than this (squared) and their distances by less than _SAME_DIST × R.
+_SAME_N2 = 1e-10
+_SAME_DIST = 1e-9
+#: A triangle contact is a face contact when |n · face normal| > 1 - _FACE_TOL.
+_FACE_TOL = 1e-12
+
+
+@numba.njit(cache=True, inline="always")
+def _wall_in_range(ri, dist, table, mi, me):
+    """Would a wall element at ``dist`` exert a force (δ ≥ δ_c; δ > 0 for Hertz)?"""
+    gamma = table[mi, me, T_GAMMA]
+    delta = ri - dist
+    if gamma <= 0.0:
+        return delta > 0.0
+    ell = jkr_length(ri, table[mi, me, T_E], gamma)
+    return delta >= DELTA_CUTOFF * ell * ell / ri
+
+
+@numba.njit(cache=True, inline="always")
+def _is_face_contact(params, nx, ny, nz):
+    """Is the normal along the triangle's face normal (closest point inside the face)?"""
+    ax = params[3] - params[0]
+    ay = params[4] - params[1]
+    az = params[5] - params[2]
+    bx = params[6] - params[0]
+    by = params[7] - params[1]
+    bz = params[8] - params[2]
+    fx = ay * bz - az * by
+    fy = az * bx - ax * bz
+    fz = ax * by - ay * bx
+    dot = (fx * nx + fy * ny + fz * nz) / math.sqrt(fx * fx + fy * fy + fz * fz)
+    return abs(dot) > 1.0 - _FACE_TOL
+
+
+@numba.njit(cache=True)
+def _redundant_triangle_contact(q, i, x, ri, w_start, w_elem, w_kind, w_params, w_mat, w_wall,
+                                table, mi, dist, nx, ny, nz):
+    """Should the contact of particle i with triangle candidate ``q`` be dropped?
+
+    A sphere on a mesh touches the shared edge or vertex of neighbouring triangles through
+    each of them; counting every one would double the force. Within one mesh wall: (1) a
+    contact at the same point (same normal and distance) and of the same sort (face, or edge
+    / vertex) as an earlier candidate is dropped; (2) an edge or vertex contact is dropped
+    when the particle has a face contact with the same mesh (the face carries it).
+    """
+    e = w_elem[q]
+    face = _is_face_contact(w_params[e], nx, ny, nz)
+    for q2 in range(w_start[i], w_start[i + 1]):
+        if q2 == q:
+            continue
+        e2 = w_elem[q2]
+        if w_kind[e2] != TRIANGLE or w_wall[e2] != w_wall[e]:
+            continue
+        d2, n2x, n2y, n2z = wall_distance(w_kind[e2], w_params[e2], x[i, 0], x[i, 1], x[i, 2])
+        if not _wall_in_range(ri, d2, table, mi, w_mat[e2]):
+            continue
+        face2 = _is_face_contact(w_params[e2], n2x, n2y, n2z)
+        if not face and face2:
+            return True
+        if q2 < q and face == face2:
+            dn = (nx - n2x) ** 2 + (ny - n2y) ** 2 + (nz - n2z) ** 2
+            if dn < _SAME_N2 and abs(dist - d2) < _SAME_DIST * ri:
+                return True
+    return False
+
+
 @numba.njit(cache=True, parallel=True, error_model="numpy", fastmath=FASTMATH)
 def gather(x, v, w, acc, alpha, radius, mass, inertia, mat, fixed, active, table, gravity,
            start, rev_start, rev, out_f, out_c, out_m, out_a,
-           w_start, w_elem, w_hist, w_kind, w_params, w_mat,
+           w_start, w_elem, w_hist, w_kind, w_params, w_mat, w_wall,
            rolling_model, rolling_damping, dt, kick):
     """Sum forces and torques per particle, add walls, gravity and type-A rolling; kick.
 
@@ -160,7 +227,12 @@ def gather(x, v, w, acc, alpha, radius, mass, inertia, mat, fixed, active, table
             gamma = table[mi, me, T_GAMMA]
             delta = ri - dist
             touch = False
-            if delta >= 0.0 or gamma > 0.0:
+            in_range = delta >= 0.0 or gamma > 0.0
+            if in_range and w_kind[e] == TRIANGLE:
+                in_range = not _redundant_triangle_contact(
+                    q, i, x, ri, w_start, w_elem, w_kind, w_params, w_mat, w_wall, table,
+                    mi, dist, wnx, wny, wnz)
+            if in_range:
                 # normal from the particle towards the wall
                 nx = -wnx
                 ny = -wny

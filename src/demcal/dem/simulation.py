@@ -446,7 +446,7 @@ class Simulation:
         gather(self._x, self._v, self._w, self._acc, self._alpha, self._radius, self._mass,
                self._inertia, self._mat, self._fixed, self._active, self._table, self.gravity,
                self._start, self._rev_start, self._rev, self._pf, self._pc, self._pm, self._pa,
-               self._wstart, self._welem, self._whist, wa.kind, wa.params, wa.material,
+               self._wstart, self._welem, self._whist, wa.kind, wa.params, wa.material, wa.wall,
                self._rolling_id, self.rolling_damping, self.dt if not first else 0.0, kick)
 
     def _blowup(self, what: str) -> SimulationError:
