@@ -346,10 +346,14 @@ def main():
             print(f"ratio {row['engine']} / LAMMPS: {row['pps'] / lammps_row['pps']:.2f}x")
 
     stamp = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     cpu = platform.processor() or platform.machine()
     lines = [
         f"Run {stamp} on {os.cpu_count()} CPU cores ({cpu}), Python {platform.python_version()};"
-        f" `python benchmarks/bench_engine.py --steps {args.steps}`.",
+        f" `python benchmarks/bench_engine.py --steps {args.steps}`; load average "
+        f"{load:.1f} at the end"
+        + (" (above the core count: other work shared the cores; provisional figures)."
+           if load > (os.cpu_count() or 1) else "."),
         f"Packing: {len(r)} spheres (mean radius {r.mean() * 1e3:.3f} mm, sd "
         f"{r.std() * 1e3:.3f} mm) in a closed {box[0] * 1e3:.1f} mm box of 6 plane walls; "
         f"JKR γ = {SURFACE_ENERGY} J/m², G = {SHEAR_MODULUS:g} Pa, ν = {POISSON}, "

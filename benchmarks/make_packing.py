@@ -13,7 +13,8 @@ spheres by DEM.
 Output: ``benchmarks/data/packing_N.npz`` (compressed): ``position`` (N, 3) m, ``radius``
 (N,) m, ``box`` (3,) m (walls at 0 and box on each axis), ``seed``.
 
-    python benchmarks/make_packing.py --n 50000
+    python benchmarks/make_packing.py --n 50000    # ~3 min; the committed file: φ = 0.626,
+                                                   # 6.03 contacts/particle, overlap 3.5e-3 R
 """
 
 from __future__ import annotations
@@ -107,7 +108,8 @@ def fire(x, overlaps, *, f_tol, max_steps, dt0=0.1, verbose=False):
             break
         if verbose and step % 2000 == 0:
             print(f"  FIRE step {step}: max force {fmax:.2e}, contacts/particle "
-                  f"{2 * n_contacts / len(x):.2f}", flush=True)
+                  f"{2 * n_contacts / len(x):.2f}, mean overlap "
+                  f"{sum_ov / max(n_contacts, 1):.2e}", flush=True)
         p = np.sum(f * v)
         if p > 0:
             v = (1 - alpha) * v + alpha * np.linalg.norm(v) / np.linalg.norm(f) * f
@@ -124,12 +126,12 @@ def fire(x, overlaps, *, f_tol, max_steps, dt0=0.1, verbose=False):
     return x, n_contacts, sum_ov, step + 1
 
 
-def make_packing(n, seed=1, overlap=2e-3, phi=0.62, verbose=True, f_tol=0.05, max_steps=15000):
+def make_packing(n, seed=1, overlap=2e-3, phi=0.62, verbose=True, f_tol=0.05, max_steps=4000, band=2.0):
     """Jam n spheres in a cubic box; return (x, r, box, phi, contacts per particle), SI units.
 
     Random start at packing fraction ``phi`` (a quench from a random state, O'Hern 2003),
     FIRE minimisation, then small compressions / decompressions (warm started) until the mean
-    overlap of the contacts lies within a factor 1.5 of ``overlap`` × mean radius. Each
+    overlap of the contacts lies within a factor ``band`` of ``overlap`` × mean radius. Each
     minimisation stops when no force exceeds ``f_tol`` × the target overlap (units: overlap
     stiffness 1) or after ``max_steps``; the DEM run relaxes what is left.
     """
@@ -149,10 +151,10 @@ def make_packing(n, seed=1, overlap=2e-3, phi=0.62, verbose=True, f_tol=0.05, ma
         if verbose:
             print(f"phi {phi:.4f}: {steps} FIRE steps, contacts/particle {z:.2f}, mean overlap "
                   f"{mean_ov:.2e} R ({time.perf_counter() - t0:.0f} s)", flush=True)
-        if overlap / 1.5 <= mean_ov <= 1.5 * overlap and z >= 5.5:
+        if overlap / band <= mean_ov <= band * overlap and z >= 5.5:
             break
         # Overlap grows about linearly with phi - phi_J above jamming; step towards the target.
-        if mean_ov < overlap / 1.5 or z < 5.5:
+        if mean_ov < overlap / band or z < 5.5:
             dphi = 0.002 if z < 5.0 else 0.6 * (overlap - mean_ov) if mean_ov > 0 else 0.002
         else:
             dphi = 0.6 * (overlap - mean_ov)
@@ -170,7 +172,7 @@ def main():
     ap.add_argument("--n", type=int, default=50000)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--overlap", type=float, default=2e-3, help="target mean overlap / R")
-    ap.add_argument("--phi", type=float, default=0.62, help="starting packing fraction")
+    ap.add_argument("--phi", type=float, default=0.626, help="starting packing fraction")
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args()
     x, r, box, phi, z = make_packing(args.n, args.seed, args.overlap, args.phi)
