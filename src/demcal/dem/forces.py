@@ -35,7 +35,7 @@ ROLLING_MODELS = {"A": 0, "C": 1}
 FASTMATH = {"reassoc", "contract", "arcp", "afn", "nsz"}
 
 
-@numba.njit(cache=True, parallel=True, error_model="numpy")
+@numba.njit(cache=True, parallel=True, error_model="numpy", fastmath=FASTMATH)
 def pair_forces(x, v, w, radius, mass, inertia, mat, table, pi, pj, ell, hist,
                 out_f, out_c, out_m, out_a, rolling_model, rolling_damping, dt):
     """Evaluate every candidate pair once; results per pair (see module docstring)."""
