@@ -74,9 +74,16 @@ SOIL = Material("soil", density=1500.0, shear_modulus=1.0e7, poisson=0.3)
 STEEL = Material("steel", density=7865.0, shear_modulus=7.9e10, poisson=0.3)
 
 
-def _pair_sim(gamma, radius=2e-3):
+def _pair_sim(gamma, radius=2e-3, against="sphere"):
     ip = InteractionPair(("soil", "soil"), restitution=0.5, static_friction=0.5,
                          rolling_friction=0.1, surface_energy=gamma)
+    if against == "plane":     # a steel plane x = 0 facing +x, the sphere on its +x side
+        ipw = InteractionPair(("soil", "steel"), 0.5, 0.5, 0.1, surface_energy=gamma)
+        ps = ParticleSet(position=[[-1.0, 0, 0], [radius + 1e-3, 0, 0]], radius=[radius, radius],
+                         material="soil", fixed=[True, False])
+        return Simulation([SOIL, STEEL], [ip, ipw], ps,
+                          [PlaneWall(point=(0, 0, 0), normal=(1, 0, 0), material="steel")],
+                          gravity=(0, 0, 0))
     ps = ParticleSet(position=[[0, 0, 0], [2 * radius + 1e-3, 0, 0]], radius=[radius, radius],
                      material="soil", fixed=[True, False])
     return Simulation([SOIL], [ip], ps, gravity=(0, 0, 0))
@@ -84,17 +91,25 @@ def _pair_sim(gamma, radius=2e-3):
 
 def _force_on_second(sim, delta):
     r = sim._radius
-    sim._x[1] = (r[0] + r[1] - delta, 0.0, 0.0)
+    if sim._wa.kind.size:      # against the plane x = 0 (particle 0 is parked far away)
+        sim._x[1] = (r[1] - delta, 0.0, 0.0)
+    else:
+        sim._x[1] = (r[0] + r[1] - delta, 0.0, 0.0)
     sim._rebuild()
     sim._forces(first=True)
-    return sim._acc[1, 0] * sim._mass[1]      # +x: away from particle 0, repulsive
+    return sim._acc[1, 0] * sim._mass[1]      # +x: away from the other body, repulsive
 
 
-def test_quasi_static_jkr_curve_approach_and_separation():
+@pytest.mark.parametrize("against", ["sphere", "plane"])
+def test_quasi_static_jkr_curve_approach_and_separation(against):
     gamma, radius = 0.5, 2e-3
-    sim = _pair_sim(gamma, radius)
-    r_eff = radius / 2
-    e_eff = effective_youngs_modulus(SOIL, SOIL)
+    sim = _pair_sim(gamma, radius, against)
+    if against == "plane":     # R* = R, E* with the wall's material
+        r_eff = radius
+        e_eff = effective_youngs_modulus(SOIL, STEEL)
+    else:
+        r_eff = radius / 2
+        e_eff = effective_youngs_modulus(SOIL, SOIL)
     d_c = cutoff_exact(r_eff, e_eff, gamma)
     f_max = 3 * math.pi * gamma * r_eff
     deltas = np.linspace(1.6 * d_c, -12 * d_c, 700)
