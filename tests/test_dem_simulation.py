@@ -283,3 +283,25 @@ def test_blow_up_of_a_deeply_overlapping_start_is_caught():
                      dt_rayleigh_fraction=1.0, gravity=(0, 0, 0))
     with pytest.raises(SimulationError, match="too large for the shear modulus"):
         sim.run(100 * sim.dt)
+
+
+def test_nan_guard_also_in_the_fused_step():
+    """The drift fused into the force loop reports a NaN as the separate drift does."""
+    sim = _dense_sim()
+    sim.run(50 * sim.dt)
+    sim._step(fuse_next=True)
+    sim._w[7] = np.nan                      # appears during the fused kick and drift
+    sim._step(fuse_next=True)
+    assert sim._pending is not None and sim._pending[2] >= 1
+    with pytest.raises(SimulationError, match="non-finite"):
+        sim._step(fuse_next=True)
+
+
+def test_outputs_do_not_change_the_run(tmp_path):
+    """Observed (unfused) and unobserved (fused) steps give bit-identical states."""
+    quiet, watched = _dense_sim(), _dense_sim()
+    quiet.run(400 * quiet.dt)
+    watched.run(400 * watched.dt, out_dir=tmp_path, output_every=7 * watched.dt, vtu=False,
+                check_every=3 * watched.dt, stop_when=lambda s: False)
+    for name in ("_x", "_v", "_w", "_hist", "_whist"):
+        np.testing.assert_array_equal(getattr(quiet, name), getattr(watched, name), err_msg=name)

@@ -29,9 +29,10 @@ from demcal.dem.walls import TRIANGLE, wall_distance
 T_E, T_G, T_BETA, T_MUS, T_MUR, T_GAMMA, T_DEFINED = range(7)
 N_TABLE = 7
 ROLLING_MODELS = {"A": 0, "C": 1}
-#: Floating-point freedoms granted to the force loops (about 25 % faster): reassociation,
-#: contraction into FMA, reciprocals, faster math functions. Not "no NaN / no inf": the
-#: blow-up guard must still see a NaN.
+#: Floating-point freedoms granted to the pair loop (a few per cent faster): reassociation,
+#: contraction into FMA, reciprocals, faster math functions; not "no NaN / no inf". Not
+#: for the gather and drift: with this set combined numba's ``math.isfinite`` no longer
+#: sees a NaN (checked), and the two must stay bit-identical to each other.
 FASTMATH = {"reassoc", "contract", "arcp", "afn", "nsz"}
 
 
@@ -176,17 +177,25 @@ def _redundant_triangle_contact(q, i, x, ri, w_start, w_elem, w_kind, w_params, 
     return False
 
 
-@numba.njit(cache=True, parallel=True, error_model="numpy", fastmath=FASTMATH)
+@numba.njit(cache=True, parallel=True, error_model="numpy")
 def gather(x, v, w, acc, alpha, radius, mass, inertia, mat, fixed, active, table, gravity,
            start, rev_start, rev, out_f, out_c, out_m, out_a,
            w_start, w_elem, w_hist, w_kind, w_params, w_mat, w_wall,
-           rolling_model, rolling_damping, dt, kick):
+           rolling_model, rolling_damping, dt, kick, drift_next, x_ref, lo, hi):
     """Sum forces and torques per particle, add walls, gravity and type-A rolling; kick.
 
     Writes the new accelerations ``acc``, ``alpha`` and then adds ``kick`` × them to ``v``
     and ``w`` (``kick`` = dt/2: the second half kick of velocity-Verlet; 0 for the first
-    force evaluation of a run). Fixed particles get zero acceleration.
+    force evaluation of a run). Fixed particles get zero acceleration. With
+    ``drift_next`` it goes on with the next step's first half kick and drift (one
+    parallel loop fewer per step, when nobody looks at the state in between) and returns
+    what :func:`~demcal.dem.integrate.drift` returns; otherwise zeros.
     """
+    half = 0.5 * dt
+    max_d2 = 0.0
+    max_v2 = 0.0
+    n_bad = 0
+    n_out = 0
     for i in prange(x.shape[0]):
         if not active[i]:
             continue
@@ -273,31 +282,60 @@ def gather(x, v, w, acc, alpha, radius, mass, inertia, mat, fixed, active, table
             if not touch:
                 for h in range(w_hist.shape[1]):
                     w_hist[q, h] = 0.0
-        if fixed[i]:
-            continue
-        if ta > 0.0:
-            # type A: -μ_r F_rep R_i ω̂_i summed over the contacts, clamped so that over one
-            # step it can at most stop the spin, never reverse it
-            wn = math.sqrt(w[i, 0] * w[i, 0] + w[i, 1] * w[i, 1] + w[i, 2] * w[i, 2])
-            if wn > 0.0:
-                mag = ta * ri
-                cap = inertia[i] * wn / dt
-                if mag > cap:
-                    mag = cap
-                tx -= mag * w[i, 0] / wn
-                ty -= mag * w[i, 1] / wn
-                tz -= mag * w[i, 2] / wn
-        m = mass[i]
-        inv_i = 1.0 / inertia[i]
-        acc[i, 0] = fx / m + gravity[0]
-        acc[i, 1] = fy / m + gravity[1]
-        acc[i, 2] = fz / m + gravity[2]
-        alpha[i, 0] = tx * inv_i
-        alpha[i, 1] = ty * inv_i
-        alpha[i, 2] = tz * inv_i
-        for h in range(3):
-            v[i, h] += kick * acc[i, h]
-            w[i, h] += kick * alpha[i, h]
+        if not fixed[i]:
+            if ta > 0.0:
+                # type A: -μ_r F_rep R_i ω̂_i summed over the contacts, clamped so that over one
+                # step it can at most stop the spin, never reverse it
+                wn = math.sqrt(w[i, 0] * w[i, 0] + w[i, 1] * w[i, 1] + w[i, 2] * w[i, 2])
+                if wn > 0.0:
+                    mag = ta * ri
+                    cap = inertia[i] * wn / dt
+                    if mag > cap:
+                        mag = cap
+                    tx -= mag * w[i, 0] / wn
+                    ty -= mag * w[i, 1] / wn
+                    tz -= mag * w[i, 2] / wn
+            m = mass[i]
+            inv_i = 1.0 / inertia[i]
+            acc[i, 0] = fx / m + gravity[0]
+            acc[i, 1] = fy / m + gravity[1]
+            acc[i, 2] = fz / m + gravity[2]
+            alpha[i, 0] = tx * inv_i
+            alpha[i, 1] = ty * inv_i
+            alpha[i, 2] = tz * inv_i
+            for h in range(3):
+                v[i, h] += kick * acc[i, h]
+                w[i, h] += kick * alpha[i, h]
+            if drift_next:
+                # the next step's first half kick and drift, fused (same operations, same
+                # order as integrate.drift: the results are bit-identical)
+                v0 = v[i, 0] + half * acc[i, 0]
+                v1 = v[i, 1] + half * acc[i, 1]
+                v2 = v[i, 2] + half * acc[i, 2]
+                v[i, 0] = v0
+                v[i, 1] = v1
+                v[i, 2] = v2
+                w[i, 0] += half * alpha[i, 0]
+                w[i, 1] += half * alpha[i, 1]
+                w[i, 2] += half * alpha[i, 2]
+                x[i, 0] += dt * v0
+                x[i, 1] += dt * v1
+                x[i, 2] += dt * v2
+                s2 = v0 * v0 + v1 * v1 + v2 * v2
+                if not math.isfinite(s2 + x[i, 0] + x[i, 1] + x[i, 2]
+                                     + w[i, 0] + w[i, 1] + w[i, 2]):
+                    n_bad += 1
+                else:
+                    max_v2 = max(max_v2, s2)
+        if drift_next:
+            d0 = x[i, 0] - x_ref[i, 0]
+            d1 = x[i, 1] - x_ref[i, 1]
+            d2 = x[i, 2] - x_ref[i, 2]
+            max_d2 = max(max_d2, d0 * d0 + d1 * d1 + d2 * d2)
+            if (x[i, 0] < lo[0] or x[i, 0] > hi[0] or x[i, 1] < lo[1] or x[i, 1] > hi[1]
+                    or x[i, 2] < lo[2] or x[i, 2] > hi[2]):
+                n_out += 1
+    return max_d2, max_v2, n_bad, n_out
 
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")

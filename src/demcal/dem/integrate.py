@@ -10,7 +10,8 @@ Contact damping and friction see the half-step velocities, as in LAMMPS. A spher
 orientation is not needed by any sub-model and is not integrated. Fixed particles do not
 move. :func:`drift` also returns what the run loop watches: the largest displacement since
 the last neighbour rebuild, the largest speed, the number of non-finite states and the
-number of particles outside the domain box.
+number of particles outside the domain box. ``forces.gather`` can fuse the same operations
+into its loop (same operations and floating-point flags, so the results are bit-identical).
 """
 
 from __future__ import annotations

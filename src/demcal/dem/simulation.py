@@ -338,6 +338,7 @@ class Simulation:
         self._whist = np.zeros((0, N_HISTORY))
         self._x_ref = self._x.copy()
         self._rolling_id = ROLLING_MODELS[self.rolling_model]
+        self._pending = None          # drift results of a fused step not yet taken
 
     def _check_fixed_overlaps(self) -> None:
         """Two fixed particles that overlap can never separate: a scene error."""
@@ -435,7 +436,7 @@ class Simulation:
         self._x_ref = self._x.copy()
         self.n_rebuilds += 1
 
-    def _forces(self, first: bool = False) -> None:
+    def _forces(self, first: bool = False, drift_next: bool = False):
         dt_hist = 0.0 if first else self.dt
         kick = 0.0 if first else 0.5 * self.dt
         pair_forces(self._x, self._v, self._w, self._radius, self._mass, self._inertia,
@@ -443,11 +444,13 @@ class Simulation:
                     self._pf, self._pc, self._pm, self._pa,
                     self._rolling_id, self.rolling_damping, dt_hist)
         wa = self._wa
-        gather(self._x, self._v, self._w, self._acc, self._alpha, self._radius, self._mass,
-               self._inertia, self._mat, self._fixed, self._active, self._table, self.gravity,
-               self._start, self._rev_start, self._rev, self._pf, self._pc, self._pm, self._pa,
-               self._wstart, self._welem, self._whist, wa.kind, wa.params, wa.material, wa.wall,
-               self._rolling_id, self.rolling_damping, self.dt if not first else 0.0, kick)
+        return gather(
+            self._x, self._v, self._w, self._acc, self._alpha, self._radius, self._mass,
+            self._inertia, self._mat, self._fixed, self._active, self._table, self.gravity,
+            self._start, self._rev_start, self._rev, self._pf, self._pc, self._pm, self._pa,
+            self._wstart, self._welem, self._whist, wa.kind, wa.params, wa.material, wa.wall,
+            self._rolling_id, self.rolling_damping, self.dt if not first else 0.0, kick,
+            drift_next, self._x_ref, self._domain_lo, self._domain_hi)
 
     def _blowup(self, what: str) -> SimulationError:
         m = self.materials[int(self._mat[0])]
@@ -459,10 +462,20 @@ class Simulation:
             f"G = {m.shear_modulus:.3g} Pa (Rayleigh step {self.rayleigh_time_step:.3g} s) "
             f"or particles start deeply overlapping{where}")
 
-    def _step(self) -> None:
-        d2, v2, n_bad, n_out = drift(self._x, self._v, self._w, self._acc, self._alpha,
-                                     self._x_ref, self._fixed, self._active, self.dt,
-                                     self._domain_lo, self._domain_hi)
+    def _step(self, fuse_next: bool = False) -> None:
+        """One velocity-Verlet step.
+
+        With ``fuse_next`` the force loop also does the next step's half kick and drift
+        (bit-identical, one parallel loop fewer); the state then sits between steps until
+        the next call, so the run loop only fuses when nothing looks at it in between.
+        """
+        if self._pending is not None:
+            d2, v2, n_bad, n_out = self._pending
+            self._pending = None
+        else:
+            d2, v2, n_bad, n_out = drift(self._x, self._v, self._w, self._acc, self._alpha,
+                                         self._x_ref, self._fixed, self._active, self.dt,
+                                         self._domain_lo, self._domain_hi)
         self.step_count += 1
         if n_bad:
             raise self._blowup(f"{n_bad} particle(s) with non-finite position or velocity")
@@ -475,7 +488,9 @@ class Simulation:
             rebuild = True
         if rebuild:
             self._rebuild()
-        self._forces()
+        stats = self._forces(drift_next=fuse_next)
+        if fuse_next:
+            self._pending = stats
 
     def _remove_outside(self) -> None:
         x = self._x
@@ -592,8 +607,12 @@ class Simulation:
         bar = _Progress(self, n_start, n_end) if progress else None
         try:
             while self.step_count < n_end:
-                self._step()
-                k = self.step_count - n_start
+                k = self.step_count + 1 - n_start         # this step's number in the run
+                observed = (self.step_count + 1 == n_end
+                            or (writer is not None and k % out_steps == 0)
+                            or (ckpt_steps is not None and k % ckpt_steps == 0)
+                            or (stop_when is not None and k % check_steps == 0))
+                self._step(fuse_next=not observed)
                 if writer is not None and (k % out_steps == 0 or self.step_count == n_end):
                     writer.append(self.time, *self._frame())
                 if ckpt_steps and k % ckpt_steps == 0 and out_path is not None:
@@ -646,6 +665,10 @@ class Simulation:
             "dt": self.dt, "skin": self.skin, "rolling_model": self.rolling_model,
             "rolling_damping": self.rolling_damping, "speed_limit": self.speed_limit,
             "cell_order": self.cell_order,
+            "pending": None if self._pending is None else [float(self._pending[0]),
+                                                           float(self._pending[1]),
+                                                           int(self._pending[2]),
+                                                           int(self._pending[3])],
             "step_count": self.step_count, "n_removed": self.n_removed,
             "n_rebuilds": self.n_rebuilds, "rayleigh_time_step": self.rayleigh_time_step,
             "contact_time_note": self.contact_time_note,
@@ -679,6 +702,8 @@ class Simulation:
         self._init_common(state, arrays["table"], wa, dt=meta["dt"], skin=meta["skin"],
                           domain_lo=arrays["domain_lo"], domain_hi=arrays["domain_hi"],
                           speed_limit=meta["speed_limit"], cell_order=bool(meta["cell_order"]))
+        pend = meta.get("pending")
+        self._pending = None if pend is None else (pend[0], pend[1], int(pend[2]), int(pend[3]))
         self.step_count = int(meta["step_count"])
         self.n_removed = int(meta["n_removed"])
         self.n_rebuilds = int(meta["n_rebuilds"])
