@@ -100,8 +100,19 @@ def _force_on_second(sim, delta):
     return sim._acc[1, 0] * sim._mass[1]      # +x: away from the other body, repulsive
 
 
+@pytest.fixture
+def one_thread():
+    """Many tiny kernel calls: one thread (a parallel start costs more than the work)."""
+    import numba
+
+    old = numba.get_num_threads()
+    numba.set_num_threads(1)
+    yield
+    numba.set_num_threads(old)
+
+
 @pytest.mark.parametrize("against", ["sphere", "plane"])
-def test_quasi_static_jkr_curve_approach_and_separation(against):
+def test_quasi_static_jkr_curve_approach_and_separation(against, one_thread):
     gamma, radius = 0.5, 2e-3
     sim = _pair_sim(gamma, radius, against)
     if against == "plane":     # R* = R, E* with the wall's material

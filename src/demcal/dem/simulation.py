@@ -16,6 +16,7 @@ a checkpoint continues bit for bit as the uninterrupted run.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import time as _time
 import warnings
@@ -257,10 +258,11 @@ class Simulation:
                           domain_hi=domain_hi, speed_limit=speed_limit,
                           cell_order=bool(cell_order))
         self._check_contact_time(max_impact_speed)
-        self._rebuild()
-        self._check_fixed_overlaps()
-        # first force evaluation (no kick, no history increment)
-        self._forces(first=True)
+        with self._threads(None):
+            self._rebuild()
+            self._check_fixed_overlaps()
+            # first force evaluation (no kick, no history increment)
+            self._forces(first=True)
 
     # ------------------------------------------------------------------ construction
     def _build_table(self) -> np.ndarray:
@@ -385,6 +387,18 @@ class Simulation:
             warnings.warn(self.contact_time_note, stacklevel=3)
 
     # ------------------------------------------------------------------ kernels
+    @contextlib.contextmanager
+    def _threads(self, threads: int | None):
+        """Run the kernels on ``threads`` numba threads (None: all from 4000 particles, else 1)."""
+        old = numba.get_num_threads()
+        if threads is None:
+            threads = old if self._x.shape[0] >= PARALLEL_MIN_PARTICLES else 1
+        numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
+        try:
+            yield
+        finally:
+            numba.set_num_threads(old)
+
     def _sort_particles(self, lo, size, dims) -> None:
         """Permute the particles into cell order, carrying the pair lists and history along."""
         n = self._x.shape[0]
@@ -577,10 +591,8 @@ class Simulation:
         more, else 1, since starting a parallel loop costs more than a small system's step).
         """
         t0_wall = _time.perf_counter()
-        old_threads = numba.get_num_threads()
-        if threads is None:
-            threads = old_threads if self._x.shape[0] >= PARALLEL_MIN_PARTICLES else 1
-        numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
+        threads_ctx = self._threads(threads)
+        threads_ctx.__enter__()
         n_end = int(math.ceil(t_end / self.dt - 1e-9))
         n_start = self.step_count
         if n_end < n_start:
@@ -625,7 +637,7 @@ class Simulation:
                         writer.append(self.time, *self._frame())
                     break
         finally:
-            numba.set_num_threads(old_threads)
+            threads_ctx.__exit__(None, None, None)
             if bar is not None:
                 bar.close()
             if writer is not None:
