@@ -728,7 +728,8 @@ class Simulation:
         self._welem = arrays["welem"]
         self._whist = np.ascontiguousarray(arrays["whist"])
         self._rev_start, self._rev = reverse_index(self._x.shape[0], self._pj)
-        self._ell = pair_lengths(self._pi, self._pj, self._radius, self._mat, self._table)
+        with self._threads(None):
+            self._ell = pair_lengths(self._pi, self._pj, self._radius, self._mat, self._table)
         p = len(self._pi)
         self._pf = np.zeros((p, 3))
         self._pc = np.zeros((p, 3))
