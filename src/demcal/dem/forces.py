@@ -1,0 +1,357 @@
+"""Force loops: a flat, race-free loop over candidate pairs, then a per-particle gather.
+
+Pass 1 (:func:`pair_forces`, parallel over pairs) evaluates every particle pair once and
+stores its results per pair: the force on i (3), n × F_t (3; the torque of the tangential
+force on i is R_i n × F_t and on j R_j n × F_t), the type-C rolling torque on i (3; j gets
+its negative) and the type-A rolling magnitude μ_r F_rep (1). No two iterations write to
+the same place.
+
+Pass 2 (:func:`gather`, parallel over particles) sums, for each particle, its pairs as
+first member (a contiguous CSR range) and as second member (through the reverse CSR
+index), evaluates its wall contacts (each particle owns its wall candidates, so this is
+race-free too), applies gravity and type-A rolling friction, and finishes the
+velocity-Verlet step with the second half kick.
+
+Material table ``table[mi, mj, :]`` (both orders filled): E*, G*, β, μ_s, μ_r, γ, defined.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+from numba import prange
+
+from demcal.dem.contact import DELTA_CUTOFF, contact, jkr_length
+from demcal.dem.walls import TRIANGLE, wall_distance
+
+T_E, T_G, T_BETA, T_MUS, T_MUR, T_GAMMA, T_DEFINED = range(7)
+N_TABLE = 7
+ROLLING_MODELS = {"A": 0, "C": 1}
+#: Floating-point freedoms granted to the pair loop (a few per cent faster): reassociation,
+#: contraction into FMA, reciprocals, faster math functions; not "no NaN / no inf". Not
+#: for the gather and drift: with this set combined numba's ``math.isfinite`` no longer
+#: sees a NaN (checked), and the two must stay bit-identical to each other.
+FASTMATH = {"reassoc", "contract", "arcp", "afn", "nsz"}
+
+
+@numba.njit(cache=True, parallel=True, error_model="numpy", fastmath=FASTMATH)
+def pair_forces(x, v, w, radius, mass, inertia, mat, table, pi, pj, ell, hist,
+                out_f, out_c, out_m, out_a, rolling_model, rolling_damping, dt):
+    """Evaluate every candidate pair once; results per pair (see module docstring)."""
+    for k in prange(pi.shape[0]):
+        i = pi[k]
+        j = pj[k]
+        dx = x[j, 0] - x[i, 0]
+        dy = x[j, 1] - x[i, 1]
+        dz = x[j, 2] - x[i, 2]
+        d = math.sqrt(dx * dx + dy * dy + dz * dz)
+        ri = radius[i]
+        rj = radius[j]
+        delta = ri + rj - d
+        mi = mat[i]
+        mj = mat[j]
+        gamma = table[mi, mj, T_GAMMA]
+        touch = False
+        r_eff = ri * rj / (ri + rj)
+        # quick range test first (δ_c = Δ_c L²/R*; 0 for Hertz): most candidates of a
+        # loose region are out of range
+        if d > 0.0 and delta >= DELTA_CUTOFF * ell[k] * ell[k] / r_eff:
+            inv = 1.0 / d
+            nx = dx * inv
+            ny = dy * inv
+            nz = dz * inv
+            # velocity of j's surface point relative to i's: v_j - v_i - (R_i ω_i + R_j ω_j) × n
+            ox = ri * w[i, 0] + rj * w[j, 0]
+            oy = ri * w[i, 1] + rj * w[j, 1]
+            oz = ri * w[i, 2] + rj * w[j, 2]
+            vx = v[j, 0] - v[i, 0] - (oy * nz - oz * ny)
+            vy = v[j, 1] - v[i, 1] - (oz * nx - ox * nz)
+            vz = v[j, 2] - v[i, 2] - (ox * ny - oy * nx)
+            m_eff = mass[i] * mass[j] / (mass[i] + mass[j])
+            i_roll = 0.0
+            if rolling_model == 1:
+                i_roll = 1.0 / (1.0 / (inertia[i] + mass[i] * ri * ri)
+                                + 1.0 / (inertia[j] + mass[j] * rj * rj))
+            (touch, f_n, ftx, fty, ftz, xix, xiy, xiz,
+             mcx, mcy, mcz, mrx, mry, mrz, t_a) = contact(
+                delta, nx, ny, nz, vx, vy, vz,
+                w[i, 0] - w[j, 0], w[i, 1] - w[j, 1], w[i, 2] - w[j, 2],
+                hist[k, 0], hist[k, 1], hist[k, 2], hist[k, 3], hist[k, 4], hist[k, 5],
+                r_eff, m_eff, i_roll, ell[k],
+                table[mi, mj, T_E], table[mi, mj, T_G], table[mi, mj, T_BETA],
+                table[mi, mj, T_MUS], table[mi, mj, T_MUR], gamma,
+                rolling_model, rolling_damping, dt)
+            if touch:
+                hist[k, 0] = xix
+                hist[k, 1] = xiy
+                hist[k, 2] = xiz
+                hist[k, 3] = mrx
+                hist[k, 4] = mry
+                hist[k, 5] = mrz
+                out_f[k, 0] = ftx - f_n * nx
+                out_f[k, 1] = fty - f_n * ny
+                out_f[k, 2] = ftz - f_n * nz
+                out_c[k, 0] = ny * ftz - nz * fty
+                out_c[k, 1] = nz * ftx - nx * ftz
+                out_c[k, 2] = nx * fty - ny * ftx
+                out_m[k, 0] = mcx
+                out_m[k, 1] = mcy
+                out_m[k, 2] = mcz
+                out_a[k] = t_a
+        if not touch:
+            for h in range(hist.shape[1]):
+                hist[k, h] = 0.0
+            for h in range(3):
+                out_f[k, h] = 0.0
+                out_c[k, h] = 0.0
+                out_m[k, h] = 0.0
+            out_a[k] = 0.0
+
+
+#: Two triangle contacts of one mesh are the same contact when their normals differ by less
+#: than this (squared) and their distances by less than _SAME_DIST × R.
+_SAME_N2 = 1e-10
+_SAME_DIST = 1e-9
+#: A triangle contact is a face contact when |n · face normal| > 1 - _FACE_TOL.
+_FACE_TOL = 1e-12
+
+
+@numba.njit(cache=True, inline="always")
+def _wall_in_range(ri, dist, table, mi, me):
+    """Would a wall element at ``dist`` exert a force (δ ≥ δ_c; δ > 0 for Hertz)?"""
+    gamma = table[mi, me, T_GAMMA]
+    delta = ri - dist
+    if gamma <= 0.0:
+        return delta > 0.0
+    ell = jkr_length(ri, table[mi, me, T_E], gamma)
+    return delta >= DELTA_CUTOFF * ell * ell / ri
+
+
+@numba.njit(cache=True, inline="always")
+def _is_face_contact(params, nx, ny, nz):
+    """Is the normal along the triangle's face normal (closest point inside the face)?"""
+    ax = params[3] - params[0]
+    ay = params[4] - params[1]
+    az = params[5] - params[2]
+    bx = params[6] - params[0]
+    by = params[7] - params[1]
+    bz = params[8] - params[2]
+    fx = ay * bz - az * by
+    fy = az * bx - ax * bz
+    fz = ax * by - ay * bx
+    dot = (fx * nx + fy * ny + fz * nz) / math.sqrt(fx * fx + fy * fy + fz * fz)
+    return abs(dot) > 1.0 - _FACE_TOL
+
+
+@numba.njit(cache=True)
+def _redundant_triangle_contact(q, i, x, ri, w_start, w_elem, w_kind, w_params, w_mat, w_wall,
+                                table, mi, dist, nx, ny, nz):
+    """Should the contact of particle i with triangle candidate ``q`` be dropped?
+
+    A sphere on a mesh touches the shared edge or vertex of neighbouring triangles through
+    each of them; counting every one would double the force. Within one mesh wall: (1) a
+    contact at the same point (same normal and distance) and of the same sort (face, or edge
+    / vertex) as an earlier candidate is dropped; (2) an edge or vertex contact is dropped
+    when the particle has a face contact with the same mesh (the face carries it).
+    """
+    e = w_elem[q]
+    face = _is_face_contact(w_params[e], nx, ny, nz)
+    for q2 in range(w_start[i], w_start[i + 1]):
+        if q2 == q:
+            continue
+        e2 = w_elem[q2]
+        if w_kind[e2] != TRIANGLE or w_wall[e2] != w_wall[e]:
+            continue
+        d2, n2x, n2y, n2z = wall_distance(w_kind[e2], w_params[e2], x[i, 0], x[i, 1], x[i, 2])
+        if not _wall_in_range(ri, d2, table, mi, w_mat[e2]):
+            continue
+        face2 = _is_face_contact(w_params[e2], n2x, n2y, n2z)
+        if not face and face2:
+            return True
+        if q2 < q and face == face2:
+            dn = (nx - n2x) ** 2 + (ny - n2y) ** 2 + (nz - n2z) ** 2
+            if dn < _SAME_N2 and abs(dist - d2) < _SAME_DIST * ri:
+                return True
+    return False
+
+
+@numba.njit(cache=True, parallel=True, error_model="numpy")
+def gather(x, v, w, acc, alpha, radius, mass, inertia, mat, fixed, active, table, gravity,
+           start, rev_start, rev, out_f, out_c, out_m, out_a,
+           w_start, w_elem, w_hist, w_kind, w_params, w_mat, w_wall,
+           rolling_model, rolling_damping, dt, kick, drift_next, x_ref, lo, hi):
+    """Sum forces and torques per particle, add walls, gravity and type-A rolling; kick.
+
+    Writes the new accelerations ``acc``, ``alpha`` and then adds ``kick`` × them to ``v``
+    and ``w`` (``kick`` = dt/2: the second half kick of velocity-Verlet; 0 for the first
+    force evaluation of a run). Fixed particles get zero acceleration. With
+    ``drift_next`` it goes on with the next step's first half kick and drift (one
+    parallel loop fewer per step, when nobody looks at the state in between) and returns
+    what :func:`~demcal.dem.integrate.drift` returns; otherwise zeros.
+    """
+    half = 0.5 * dt
+    max_d2 = 0.0
+    max_v2 = 0.0
+    n_bad = 0
+    n_out = 0
+    for i in prange(x.shape[0]):
+        if not active[i]:
+            continue
+        if fixed[i]:
+            for h in range(3):
+                acc[i, h] = 0.0
+                alpha[i, h] = 0.0
+        ri = radius[i]
+        fx = 0.0
+        fy = 0.0
+        fz = 0.0
+        tx = 0.0
+        ty = 0.0
+        tz = 0.0
+        ta = 0.0
+        for k in range(start[i], start[i + 1]):
+            fx += out_f[k, 0]
+            fy += out_f[k, 1]
+            fz += out_f[k, 2]
+            tx += ri * out_c[k, 0] + out_m[k, 0]
+            ty += ri * out_c[k, 1] + out_m[k, 1]
+            tz += ri * out_c[k, 2] + out_m[k, 2]
+            ta += out_a[k]
+        for q in range(rev_start[i], rev_start[i + 1]):
+            k = rev[q]
+            fx -= out_f[k, 0]
+            fy -= out_f[k, 1]
+            fz -= out_f[k, 2]
+            tx += ri * out_c[k, 0] - out_m[k, 0]
+            ty += ri * out_c[k, 1] - out_m[k, 1]
+            tz += ri * out_c[k, 2] - out_m[k, 2]
+            ta += out_a[k]
+        mi = mat[i]
+        for q in range(w_start[i], w_start[i + 1]):
+            e = w_elem[q]
+            dist, wnx, wny, wnz = wall_distance(w_kind[e], w_params[e], x[i, 0], x[i, 1], x[i, 2])
+            me = w_mat[e]
+            gamma = table[mi, me, T_GAMMA]
+            delta = ri - dist
+            touch = False
+            in_range = delta >= 0.0 or gamma > 0.0
+            if in_range and w_kind[e] == TRIANGLE:
+                in_range = not _redundant_triangle_contact(
+                    q, i, x, ri, w_start, w_elem, w_kind, w_params, w_mat, w_wall, table,
+                    mi, dist, wnx, wny, wnz)
+            if in_range:
+                # normal from the particle towards the wall
+                nx = -wnx
+                ny = -wny
+                nz = -wnz
+                ox = ri * w[i, 0]
+                oy = ri * w[i, 1]
+                oz = ri * w[i, 2]
+                vx = -v[i, 0] - (oy * nz - oz * ny)
+                vy = -v[i, 1] - (oz * nx - ox * nz)
+                vz = -v[i, 2] - (ox * ny - oy * nx)
+                i_roll = inertia[i] + mass[i] * ri * ri
+                ell = 0.0
+                if gamma > 0.0:
+                    ell = jkr_length(ri, table[mi, me, T_E], gamma)
+                (touch, f_n, ftx, fty, ftz, xix, xiy, xiz,
+                 mcx, mcy, mcz, mrx, mry, mrz, t_a) = contact(
+                    delta, nx, ny, nz, vx, vy, vz, w[i, 0], w[i, 1], w[i, 2],
+                    w_hist[q, 0], w_hist[q, 1], w_hist[q, 2],
+                    w_hist[q, 3], w_hist[q, 4], w_hist[q, 5],
+                    ri, mass[i], i_roll, ell,
+                    table[mi, me, T_E], table[mi, me, T_G], table[mi, me, T_BETA],
+                    table[mi, me, T_MUS], table[mi, me, T_MUR], gamma,
+                    rolling_model, rolling_damping, dt)
+                if touch:
+                    w_hist[q, 0] = xix
+                    w_hist[q, 1] = xiy
+                    w_hist[q, 2] = xiz
+                    w_hist[q, 3] = mrx
+                    w_hist[q, 4] = mry
+                    w_hist[q, 5] = mrz
+                    fx += ftx - f_n * nx
+                    fy += fty - f_n * ny
+                    fz += ftz - f_n * nz
+                    tx += ri * (ny * ftz - nz * fty) + mcx
+                    ty += ri * (nz * ftx - nx * ftz) + mcy
+                    tz += ri * (nx * fty - ny * ftx) + mcz
+                    ta += t_a
+            if not touch:
+                for h in range(w_hist.shape[1]):
+                    w_hist[q, h] = 0.0
+        if not fixed[i]:
+            if ta > 0.0:
+                # type A: -μ_r F_rep R_i ω̂_i summed over the contacts, clamped so that over one
+                # step it can at most stop the spin, never reverse it
+                wn = math.sqrt(w[i, 0] * w[i, 0] + w[i, 1] * w[i, 1] + w[i, 2] * w[i, 2])
+                if wn > 0.0:
+                    mag = ta * ri
+                    cap = inertia[i] * wn / dt
+                    if mag > cap:
+                        mag = cap
+                    tx -= mag * w[i, 0] / wn
+                    ty -= mag * w[i, 1] / wn
+                    tz -= mag * w[i, 2] / wn
+            m = mass[i]
+            inv_i = 1.0 / inertia[i]
+            acc[i, 0] = fx / m + gravity[0]
+            acc[i, 1] = fy / m + gravity[1]
+            acc[i, 2] = fz / m + gravity[2]
+            alpha[i, 0] = tx * inv_i
+            alpha[i, 1] = ty * inv_i
+            alpha[i, 2] = tz * inv_i
+            for h in range(3):
+                v[i, h] += kick * acc[i, h]
+                w[i, h] += kick * alpha[i, h]
+            if drift_next:
+                # the next step's first half kick and drift, fused (same operations, same
+                # order as integrate.drift: the results are bit-identical)
+                v0 = v[i, 0] + half * acc[i, 0]
+                v1 = v[i, 1] + half * acc[i, 1]
+                v2 = v[i, 2] + half * acc[i, 2]
+                v[i, 0] = v0
+                v[i, 1] = v1
+                v[i, 2] = v2
+                w[i, 0] += half * alpha[i, 0]
+                w[i, 1] += half * alpha[i, 1]
+                w[i, 2] += half * alpha[i, 2]
+                x[i, 0] += dt * v0
+                x[i, 1] += dt * v1
+                x[i, 2] += dt * v2
+                s2 = v0 * v0 + v1 * v1 + v2 * v2
+                if not math.isfinite(s2 + x[i, 0] + x[i, 1] + x[i, 2]
+                                     + w[i, 0] + w[i, 1] + w[i, 2]):
+                    n_bad += 1
+                else:
+                    max_v2 = max(max_v2, s2)
+        if drift_next:
+            d0 = x[i, 0] - x_ref[i, 0]
+            d1 = x[i, 1] - x_ref[i, 1]
+            d2 = x[i, 2] - x_ref[i, 2]
+            max_d2 = max(max_d2, d0 * d0 + d1 * d1 + d2 * d2)
+            if (x[i, 0] < lo[0] or x[i, 0] > hi[0] or x[i, 1] < lo[1] or x[i, 1] > hi[1]
+                    or x[i, 2] < lo[2] or x[i, 2] > hi[2]):
+                n_out += 1
+    return max_d2, max_v2, n_bad, n_out
+
+
+@numba.njit(cache=True, parallel=True, error_model="numpy")
+def pair_lengths(pi, pj, radius, mat, table):
+    """JKR length L = (πγR*²/E*)^{1/3} of every candidate pair (0 where γ = 0), at rebuilds."""
+    ell = np.zeros(pi.shape[0])
+    for k in prange(pi.shape[0]):
+        i = pi[k]
+        j = pj[k]
+        gamma = table[mat[i], mat[j], T_GAMMA]
+        if gamma > 0.0:
+            r_eff = radius[i] * radius[j] / (radius[i] + radius[j])
+            ell[k] = jkr_length(r_eff, table[mat[i], mat[j], T_E], gamma)
+    return ell
+
+
+def material_table(n_materials: int) -> np.ndarray:
+    """An empty (undefined) material-pair table of shape (M, M, N_TABLE)."""
+    return np.zeros((n_materials, n_materials, N_TABLE))
