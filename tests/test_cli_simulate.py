@@ -144,3 +144,14 @@ def test_missing_scene_file(tmp_path):
     proc = demcal("simulate", str(tmp_path / "nope.toml"), "--out", str(tmp_path / "o"))
     assert proc.returncode == 2
     assert proc.stderr.strip().startswith("error: ") and "no such file" in proc.stderr
+
+
+def test_blow_up_is_one_line_exit_1(tmp_path):
+    # 2 km/s into the floor: far beyond what the time step resolves; the guard stops the run.
+    path = _bad(tmp_path, lambda d: d["particles"][0].update(velocity=[0.0, 0.0, -2000.0]))
+    proc = demcal("simulate", str(path), "--out", str(tmp_path / "out"), "--no-progress")
+    assert proc.returncode == 1, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert lines[-1].startswith("error: ") and "time step" in lines[-1]
+    assert all(ln.startswith(("error: ", "warning: ")) for ln in lines), proc.stderr
+    assert "Traceback" not in proc.stderr

@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import sys
+import warnings
 from pathlib import Path
 
 import typer
@@ -54,6 +55,10 @@ def run_scene(scene_path: Path, out: Path, *, progress: bool = True) -> dict:
     return result
 
 
+def _one_line_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    typer.echo(f"warning: {message}", err=True)
+
+
 def register(app: typer.Typer) -> None:
     """Add ``demcal simulate`` to the root app."""
 
@@ -67,11 +72,14 @@ def register(app: typer.Typer) -> None:
         ),
     ) -> None:
         """Run a DEM scene: trajectory.npz, a VTU series (vtk/) and result.json in OUT."""
-        try:
-            result = run_scene(scene, out, progress=progress and not as_json)
-        except SimulationError as exc:
-            typer.echo(f"error: {exc}", err=True)
-            sys.exit(1)
+        with warnings.catch_warnings():
+            # The engine's advice (e.g. too few steps per contact) as one line, not a trace.
+            warnings.showwarning = _one_line_warning
+            try:
+                result = run_scene(scene, out, progress=progress and not as_json)
+            except SimulationError as exc:
+                typer.echo(f"error: {exc}", err=True)
+                sys.exit(1)
         if as_json:
             typer.echo(json.dumps(result, indent=2))
             return
