@@ -308,6 +308,24 @@ def test_triangle_vs_reference_random():
             np.testing.assert_allclose(m @ vw + a, q, atol=1e-9)
 
 
+def test_triangle_vs_brute_force_sampling():
+    rng = np.random.default_rng(7)
+    k = 400  # barycentric grid: spacing 1/400 of the edges
+    u, v = np.meshgrid(np.linspace(0, 1, k + 1), np.linspace(0, 1, k + 1))
+    keep = (u + v) <= 1.0
+    u, v = u[keep], v[keep]
+    for _ in range(3):
+        a, b, c = rng.normal(size=(3, 3))
+        samples = a + u[:, None] * (b - a) + v[:, None] * (c - a)
+        wall = MeshWall(np.array([a, b, c]), [[0, 1, 2]], "steel")
+        scale = max(np.linalg.norm(b - a), np.linalg.norm(c - a))
+        for p in rng.normal(scale=1.5, size=(15, 3)):
+            d, _ = dist(wall, p)
+            ref = brute_distance(samples, p)
+            assert d <= ref + 1e-12  # the exact distance is never above a sampled one
+            assert d == pytest.approx(ref, abs=2e-3 * scale)
+
+
 def test_mesh_elements_and_bounds():
     # A unit square of two triangles at z = 0.
     v = [[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]]
