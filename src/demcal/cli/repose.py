@@ -1,7 +1,55 @@
-"""CLI verbs of this area (`demcal repose ...`); filled in by the area's issue."""
+"""``demcal repose CONFIG.toml --out DIR``: run the DEM angle-of-repose test and measure it."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
 
 import typer
 
 
+def repose(
+    config: Path = typer.Argument(..., help="Repose config (TOML); see examples/repose_quick.toml."),
+    out: Path = typer.Option(..., "--out", help="Output folder (result.json, PNGs, trajectory, vtk/)."),
+    preset: str | None = typer.Option(None, "--preset", help="quick | paper (overrides the file's preset)."),
+    set_: list[str] = typer.Option([], "--set", help="Override a value: --set particle_particle.static_friction=0.8"),
+    json_out: bool = typer.Option(False, "--json", help="Print the result as JSON."),
+) -> None:
+    """Run the angle-of-repose test (funnel → heap on the disc) and measure its AoR."""
+    from demcal.config.repose import load_repose_config
+    from demcal.scenes.repose import result_summary, run_repose
+
+    cfg = load_repose_config(config, preset=preset, sets=set_)
+    res = run_repose(cfg, out, progress=not json_out)
+    if json_out:
+        typer.echo(json.dumps(result_summary(res), indent=2))
+        return
+    from rich.console import Console
+    from rich.table import Table
+
+    def f(x, fmt):
+        return "n/a" if x is None or x != x else format(x, fmt)
+
+    table = Table(title=f"angle of repose — {out}")
+    table.add_column("quantity")
+    table.add_column("value", justify="right")
+    rows = [
+        ("AoR (Gaussian, mean of flanks)", f(res.angle_deg, ".2f") + "°"),
+        ("left / right flank", f"{f(res.left_deg, '.2f')}° / {f(res.right_deg, '.2f')}°"),
+        ("fit R²", f(res.r_squared, ".4f")),
+        ("AoR (height/diameter)", f(res.height_diameter_deg, ".2f") + "°"),
+        ("particles: start / heap / fell off / in funnel",
+         f"{res.n_particles} / {res.n_heap} / {res.n_removed} / {res.n_in_funnel}"),
+        ("stopped because", res.stopped_because
+         + (f" (quiet since {res.settled_time_s:.3f} s)" if res.settled_time_s is not None else "")),
+        ("simulated time", f"{res.simulated_time_s:.3f} s in {res.steps} steps of {res.dt_s:.3g} s"),
+        ("wall time", f"{res.wall_time_s:.1f} s"),
+    ]
+    for k, v in rows:
+        table.add_row(k, v)
+    Console().print(table)
+
+
 def register(app: typer.Typer) -> None:
-    """Add this area's verbs to the root app (none yet)."""
+    """Add ``demcal repose`` to the root app."""
+    app.command("repose")(repose)

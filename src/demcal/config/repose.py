@@ -1,0 +1,318 @@
+"""The angle-of-repose test config (DESIGN §4): TOML tables, presets, ``--set`` overrides.
+
+A config is built in layers, later ones winning key by key:
+
+1. the model defaults below (the study's instrument: funnel outlet 150 mm above a
+   150 mm steel disc, spheres of radius 1 mm ± 0.1 mm);
+2. a preset (``quick`` or ``paper``), named by ``--preset`` or by a top-level
+   ``preset = "..."`` key in the file;
+3. the tables of the TOML file;
+4. ``--set key=value`` overrides with dotted keys (``particle_particle.static_friction=0.2``).
+
+All lengths are in metres, masses in kg, times in s, energies in J (SI), except the names
+that say ``_mm`` or ``_deg``. Every user mistake is a one-line :class:`InputError`.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import tomllib
+from pathlib import Path
+from typing import Literal
+
+from pydantic import Field, model_validator
+
+from pydantic import ValidationError
+
+from demcal.config.base import StrictModel, format_validation_error, read_toml
+from demcal.errors import InputError
+
+PRESETS_NAMES = ("quick", "paper")
+
+
+class MaterialConfig(StrictModel):
+    """A solid's elastic constants: density ρ (kg/m³), shear modulus G (Pa), Poisson ν."""
+
+    name: str
+    density: float = Field(gt=0)
+    shear_modulus: float = Field(gt=0)
+    poisson: float = Field(gt=-1.0, lt=0.5)
+
+
+class InteractionConfig(StrictModel):
+    """One contact pair's coefficients (EDEM Hertz-Mindlin + JKR, DESIGN §3)."""
+
+    restitution: float = Field(gt=0, le=1)
+    static_friction: float = Field(ge=0)
+    rolling_friction: float = Field(ge=0)
+    surface_energy: float = Field(default=0.0, ge=0)  # J/m^2
+
+
+class FunnelConfig(StrictModel):
+    """Steel cone-frustum funnel, axis vertical through the disc centre (m).
+
+    ``outlet_height`` is the height of the outlet above the disc's upper face. ``stl``
+    replaces the frustum by a triangle mesh (in the scene's frame after ``stl_scale``); the
+    initial packing still fills the frustum given by the diameters and height, so give
+    them to match the mesh.
+    """
+
+    top_diameter: float = Field(gt=0)
+    outlet_diameter: float = Field(gt=0)
+    height: float = Field(gt=0)
+    outlet_height: float = Field(gt=0)
+    stl: str | None = None
+    stl_scale: float = Field(default=1.0, gt=0)
+
+    @model_validator(mode="after")
+    def _shape(self) -> "FunnelConfig":
+        if self.outlet_diameter > self.top_diameter:
+            raise ValueError(
+                f"outlet_diameter {self.outlet_diameter:g} m is wider than top_diameter "
+                f"{self.top_diameter:g} m"
+            )
+        return self
+
+
+class DiscConfig(StrictModel):
+    """Steel base disc, upper face at z = 0, centred on the funnel axis (m)."""
+
+    diameter: float = Field(gt=0)
+    stl: str | None = None
+    stl_scale: float = Field(default=1.0, gt=0)
+
+
+class ParticlesConfig(StrictModel):
+    """Sphere radii ~ normal(radius_mean, radius_sd) truncated at ± truncation_sd · sd.
+
+    Give ``count`` or ``total_mass`` (kg), not both. ``seed`` drives the radii and the
+    packing, so one seed gives one initial state.
+    """
+
+    radius_mean: float = Field(gt=0)
+    radius_sd: float = 0.0
+    truncation_sd: float = Field(default=3.0, gt=0)
+    count: int | None = None
+    total_mass: float | None = None
+    seed: int = 0
+
+    @model_validator(mode="after")
+    def _check(self) -> "ParticlesConfig":
+        if self.radius_sd < 0:
+            raise ValueError(f"radius_sd must not be negative (got {self.radius_sd:g} m)")
+        r_min = self.radius_mean - self.truncation_sd * self.radius_sd
+        if r_min <= 0:
+            raise ValueError(
+                f"radius_mean - truncation_sd*radius_sd = {r_min:g} m: radii would not stay positive"
+            )
+        if (self.count is None) == (self.total_mass is None):
+            raise ValueError("give exactly one of count and total_mass")
+        if self.count is not None and self.count <= 0:
+            raise ValueError(f"count must be at least 1 (got {self.count}): zero particles")
+        if self.total_mass is not None and self.total_mass <= 0:
+            raise ValueError(f"total_mass must be positive (got {self.total_mass:g} kg): zero particles")
+        return self
+
+    @property
+    def radius_min(self) -> float:
+        return self.radius_mean - self.truncation_sd * self.radius_sd
+
+    @property
+    def radius_max(self) -> float:
+        return self.radius_mean + self.truncation_sd * self.radius_sd
+
+
+class RunConfig(StrictModel):
+    """Time stepping and stopping.
+
+    dt = ``dt_rayleigh_fraction`` × Rayleigh step of the smallest radius. The run stops at
+    ``t_end`` or once the mean kinetic energy per particle has stayed below
+    ``settled_kinetic_energy`` (J per particle) for ``settled_hold_time`` s, checked every
+    ``check_every`` s, whichever comes first.
+    """
+
+    dt_rayleigh_fraction: float = Field(default=0.1, gt=0, le=1)
+    t_end: float = Field(default=3.0, gt=0)
+    settled_kinetic_energy: float = Field(default=1e-10, gt=0)
+    settled_hold_time: float = Field(default=0.1, ge=0)
+    check_every: float = Field(default=0.01, gt=0)
+    output_every: float | None = Field(default=0.05, gt=0)
+    rolling_model: Literal["A", "C"] = "A"
+
+
+class MeasurementConfig(StrictModel):
+    """Side-view rendering of the heap for the AoR estimator (DESIGN §5)."""
+
+    pixel_mm: float = Field(default=0.5, gt=0)
+    azimuths_deg: list[float] = Field(default_factory=lambda: [0.0, 45.0, 90.0, 135.0], min_length=1)
+
+
+def _default_material() -> MaterialConfig:
+    # mid-range soil-like substrate (DESIGN §4 ranges)
+    return MaterialConfig(name="substrate", density=1500.0, shear_modulus=1e6, poisson=0.3)
+
+
+def _default_steel() -> MaterialConfig:
+    return MaterialConfig(name="steel", density=7865.0, shear_modulus=7.9e10, poisson=0.3)
+
+
+class ReposeConfig(StrictModel):
+    """The whole AoR test: materials, pairs, instrument, particles, run, measurement."""
+
+    preset: str | None = None
+    material: MaterialConfig = Field(default_factory=_default_material)
+    steel: MaterialConfig = Field(default_factory=_default_steel)
+    particle_particle: InteractionConfig = Field(
+        default_factory=lambda: InteractionConfig(
+            restitution=0.5, static_friction=0.6, rolling_friction=0.1, surface_energy=0.5
+        )
+    )
+    particle_steel: InteractionConfig = Field(
+        default_factory=lambda: InteractionConfig(
+            restitution=0.5, static_friction=0.5, rolling_friction=0.1, surface_energy=0.0
+        )
+    )
+    funnel: FunnelConfig = Field(
+        default_factory=lambda: FunnelConfig(
+            top_diameter=0.13, outlet_diameter=0.02, height=0.10, outlet_height=0.15
+        )
+    )
+    disc: DiscConfig = Field(default_factory=lambda: DiscConfig(diameter=0.15))
+    particles: ParticlesConfig = Field(
+        default_factory=lambda: ParticlesConfig(radius_mean=1e-3, radius_sd=1e-4, count=60000)
+    )
+    run: RunConfig = Field(default_factory=RunConfig)
+    measurement: MeasurementConfig = Field(default_factory=MeasurementConfig)
+
+    @model_validator(mode="after")
+    def _instrument(self) -> "ReposeConfig":
+        if self.material.name == self.steel.name:
+            raise ValueError(f"material and steel need different names (both '{self.steel.name}')")
+        d4 = 4 * 2 * self.particles.radius_mean
+        if self.funnel.outlet_diameter < d4:
+            raise ValueError(
+                f"funnel.outlet_diameter {self.funnel.outlet_diameter * 1e3:g} mm is narrower than "
+                f"4 particle diameters ({d4 * 1e3:g} mm)"
+            )
+        if self.disc.diameter < 4 * 2 * self.particles.radius_mean:
+            raise ValueError(f"disc.diameter {self.disc.diameter * 1e3:g} mm is under 4 particle diameters")
+        if self.funnel.outlet_height <= 2 * self.particles.radius_max:
+            raise ValueError("funnel.outlet_height must exceed one particle diameter")
+        return self
+
+
+# Presets: partial tables laid over the model defaults (which are the study's instrument).
+PRESETS: dict[str, dict] = {
+    # The study's scale: the heap covers the 150 mm disc (~60 000 spheres of 1 mm).
+    "paper": {},
+    # Small and fast, same physics: a 40 mm disc, ~1000 spheres, a 60 mm drop; G at the
+    # bottom of the range gives the largest Rayleigh step.
+    "quick": {
+        "funnel": {"top_diameter": 0.04, "outlet_diameter": 0.014, "height": 0.03, "outlet_height": 0.06},
+        "disc": {"diameter": 0.04},
+        "particles": {"count": 1000},
+        "run": {"t_end": 3.0, "output_every": 0.1},
+    },
+}
+
+
+def _deep_merge(base: dict, over: dict) -> dict:
+    out = copy.deepcopy(base)
+    # count and total_mass are alternatives: a layer that gives one drops the other below it
+    p_over = over.get("particles")
+    if isinstance(p_over, dict) and isinstance(out.get("particles"), dict):
+        for key, other in (("count", "total_mass"), ("total_mass", "count")):
+            if p_over.get(key) is not None and p_over.get(other) is None:
+                out["particles"].pop(other, None)
+    for key, val in over.items():
+        if isinstance(val, dict) and isinstance(out.get(key), dict):
+            out[key] = _deep_merge(out[key], val)
+        else:
+            out[key] = copy.deepcopy(val)
+    return out
+
+
+def parse_set(item: str) -> tuple[list[str], object]:
+    """Parse one ``key.path=value`` override; the value is read as a TOML value
+    (``0.2``, ``true``, ``[0, 90]``, ``"x.stl"``), or else taken as a bare string."""
+    if "=" not in item:
+        raise InputError(f"--set {item!r}: expected key=value")
+    key, raw = item.split("=", 1)
+    key = key.strip()
+    if not key or any(not part for part in key.split(".")):
+        raise InputError(f"--set {item!r}: empty key")
+    raw = raw.strip()
+    try:
+        value = tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw
+    return key.split("."), value
+
+
+def apply_sets(data: dict, sets: list[str] | tuple[str, ...]) -> dict:
+    """Lay ``--set`` overrides over a config dict (validated later, so typos are caught)."""
+    out = copy.deepcopy(data)
+    for item in sets:
+        path, value = parse_set(item)
+        node = out
+        for part in path[:-1]:
+            nxt = node.setdefault(part, {})
+            if not isinstance(nxt, dict):
+                raise InputError(f"--set {item!r}: {part} is not a table")
+            node = nxt
+        node[path[-1]] = value
+    return out
+
+
+def preset_data(name: str) -> dict:
+    """The partial config of a named preset."""
+    if name not in PRESETS:
+        raise InputError(f"unknown preset {name!r} (choose one of: {', '.join(PRESETS)})")
+    return copy.deepcopy(PRESETS[name])
+
+
+def build_config(
+    data: dict | None = None,
+    *,
+    preset: str | None = None,
+    sets: list[str] | tuple[str, ...] = (),
+    source: str = "config",
+) -> ReposeConfig:
+    """Layer preset ← ``data`` (a file's tables) ← ``sets`` and validate.
+
+    ``preset`` (from the CLI) wins over the file's own ``preset`` key.
+    """
+    data = dict(data or {})
+    name = preset if preset is not None else data.get("preset")
+    if name is not None and not isinstance(name, str):
+        raise InputError(f"{source}: preset: expected a name (quick or paper)")
+    defaults = ReposeConfig().model_dump(exclude={"preset"})
+    base = _deep_merge(defaults, preset_data(name)) if name is not None else defaults
+    merged = _deep_merge(base, data)
+    merged = _deep_merge(merged, apply_sets({}, sets))
+    if name is not None:
+        merged["preset"] = name
+    try:
+        return ReposeConfig.model_validate(merged)
+    except ValidationError as exc:
+        raise InputError(format_validation_error(exc, source).replace("Value error, ", "").replace(": <root>:", ":")) from None
+
+
+def load_repose_config(
+    path: str | Path | None,
+    *,
+    preset: str | None = None,
+    sets: list[str] | tuple[str, ...] = (),
+) -> ReposeConfig:
+    """Read a repose TOML file (or none: defaults) with a preset and overrides."""
+    data = read_toml(path) if path is not None else {}
+    return build_config(data, preset=preset, sets=sets, source=str(path) if path else "config")
+
+
+def rayleigh_step_estimate(cfg: ReposeConfig) -> float:
+    """Rayleigh step of the smallest particle, T_R = πR√(ρ/G)/(0.1631ν + 0.8766) (s)."""
+    m = cfg.material
+    return math.pi * cfg.particles.radius_min * math.sqrt(m.density / m.shear_modulus) / (
+        0.1631 * m.poisson + 0.8766
+    )

@@ -1,0 +1,398 @@
+"""The angle-of-repose test in DEM (DESIGN §4): funnel → heap on a disc → AoR.
+
+The study's instrument, simplified as it did: a steel cone-frustum funnel whose outlet is
+``funnel.outlet_height`` above the upper face of a steel disc (z = 0, centred on the funnel
+axis). Spheres start in a loose packing inside the funnel (:mod:`demcal.scenes.packing`),
+pour out, and pile on the disc; the simulation box ends 20 mm below the disc and a little
+beyond the disc and funnel sideways, so spheres that fall off the disc leave the run and are
+counted. The run stops at ``run.t_end`` or once the heap has settled — the mean kinetic
+energy per particle below ``run.settled_kinetic_energy`` for ``run.settled_hold_time`` —
+whichever is first. The settled heap is measured like a photo: side-view silhouettes
+(:func:`demcal.aor.heap_profile`), the Gaussian inflection method
+(:func:`demcal.aor.gaussian_aor`) and height/diameter.
+
+:func:`run_repose` is the library entry point (the CLI and the calibration campaign call
+it); it writes ``result.json``, two PNGs and the trajectory (``trajectory.npz``, ``vtk/``).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from demcal.config.repose import ReposeConfig
+from demcal.errors import InputError
+from demcal.scenes.packing import Frustum, pack_in_funnel, radii_for_mass, truncated_normal_radii
+
+# below the disc: spheres that fall past its rim leave the run this far down (m)
+DROP_OUT_DEPTH = 0.02
+
+
+@dataclass
+class ReposeResult:
+    """Outcome of one AoR run (angles in degrees, times in s, counts of spheres)."""
+
+    angle_deg: float                 # Gaussian method, mean of the flanks
+    left_deg: float
+    right_deg: float
+    r_squared: float
+    height_diameter_deg: float       # arctan(2H/D)
+    heap_height_mm: float
+    n_particles: int                 # spheres at the start
+    n_heap: int                      # spheres on the disc at the end
+    n_removed: int                   # fell off the disc (left the box)
+    n_in_funnel: int                 # still above the outlet at the end
+    stopped_because: str             # "settled" or "t_end"
+    settled_time_s: float | None     # start of the final quiet interval, if settled
+    simulated_time_s: float
+    wall_time_s: float
+    steps: int
+    dt_s: float
+    seed: int
+    out_dir: str | None = None
+    files: dict[str, str] = field(default_factory=dict)
+
+    def aor_dict(self) -> dict[str, float]:
+        return {
+            "angle_deg": self.angle_deg,
+            "left_deg": self.left_deg,
+            "right_deg": self.right_deg,
+            "r_squared": self.r_squared,
+        }
+
+
+# ---------------------------------------------------------------------------- building
+
+def initial_particles(cfg: ReposeConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Radii (N,) and centres (N, 3) of the initial fill, from ``cfg.particles.seed`` (m)."""
+    p = cfg.particles
+    rng = np.random.default_rng(p.seed)
+    if p.count is not None:
+        radii = truncated_normal_radii(p.count, p.radius_mean, p.radius_sd, p.truncation_sd, rng)
+    else:
+        radii = radii_for_mass(p.total_mass, cfg.material.density, p.radius_mean, p.radius_sd,
+                               p.truncation_sd, rng)
+    centres = pack_in_funnel(radii, funnel_frustum(cfg), rng)
+    return radii, centres
+
+
+def funnel_frustum(cfg: ReposeConfig) -> Frustum:
+    f = cfg.funnel
+    return Frustum(z_bottom=f.outlet_height, radius_bottom=f.outlet_diameter / 2,
+                   radius_top=f.top_diameter / 2, height=f.height)
+
+
+def _mesh_wall(path: str, material: str, scale: float):
+    from demcal.dem.walls import MeshWall
+
+    if not Path(path).is_file():
+        raise InputError(f"{path}: no such STL file")
+    return MeshWall.from_stl(path, material, scale=scale)
+
+
+def build_walls(cfg: ReposeConfig) -> list:
+    """The funnel (cone frustum or STL) and the disc (or STL), both of ``cfg.steel``."""
+    from demcal.dem.walls import ConeWall, DiscWall
+
+    steel = cfg.steel.name
+    f, d = cfg.funnel, cfg.disc
+    if f.stl:
+        funnel = _mesh_wall(f.stl, steel, f.stl_scale)
+    else:
+        funnel = ConeWall(center=(0.0, 0.0, f.outlet_height), axis=(0.0, 0.0, 1.0),
+                          radius_bottom=f.outlet_diameter / 2, radius_top=f.top_diameter / 2,
+                          height=f.height, material=steel)
+    if d.stl:
+        disc = _mesh_wall(d.stl, steel, d.stl_scale)
+    else:
+        disc = DiscWall(center=(0.0, 0.0, 0.0), normal=(0.0, 0.0, 1.0), radius=d.diameter / 2,
+                        material=steel)
+    return [funnel, disc]
+
+
+def domain_box(cfg: ReposeConfig, top_z: float) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+    """The box outside which spheres are removed: 20 mm under the disc, a margin around it."""
+    half = max(cfg.disc.diameter, cfg.funnel.top_diameter) / 2 + 0.01
+    z_top = max(top_z, cfg.funnel.outlet_height + cfg.funnel.height) + 0.05
+    return (-half, -half, -DROP_OUT_DEPTH), (half, half, z_top)
+
+
+def build_simulation(cfg: ReposeConfig):
+    """The :class:`demcal.dem.Simulation` of the AoR test, at t = 0."""
+    from demcal.dem.materials import InteractionPair, Material
+    from demcal.dem.simulation import ParticleSet, Simulation
+
+    mat, steel = cfg.material, cfg.steel
+    materials = [Material(name=m.name, density=m.density, shear_modulus=m.shear_modulus, poisson=m.poisson)
+                 for m in (mat, steel)]
+    interactions = [
+        InteractionPair(materials=(mat.name, other), restitution=c.restitution,
+                        static_friction=c.static_friction, rolling_friction=c.rolling_friction,
+                        surface_energy=c.surface_energy)
+        for other, c in ((mat.name, cfg.particle_particle), (steel.name, cfg.particle_steel))
+    ]
+    radii, centres = initial_particles(cfg)
+    particles = ParticleSet(position=centres, radius=radii, material=mat.name)
+    lo, hi = domain_box(cfg, float(centres[:, 2].max() + radii.max()))
+    return Simulation(materials, interactions, particles, build_walls(cfg),
+                      dt_rayleigh_fraction=cfg.run.dt_rayleigh_fraction,
+                      rolling_model=cfg.run.rolling_model, domain_min=lo, domain_max=hi)
+
+
+class SettledCriterion:
+    """``stop_when`` for :meth:`Simulation.run`: true once the mean kinetic energy per
+    particle has stayed below ``threshold`` (J) for ``hold_time`` (s).
+
+    The clock of the quiet interval starts at the first check below the threshold and
+    restarts whenever a check is above it; ``settled_since`` keeps its start.
+    """
+
+    def __init__(self, threshold: float, hold_time: float):
+        self.threshold = threshold
+        self.hold_time = hold_time
+        self.settled_since: float | None = None
+        self.history: list[tuple[float, float]] = []  # (t, mean kinetic energy per particle)
+
+    def __call__(self, sim) -> bool:
+        n = max(int(sim.n_particles), 1)
+        ke = float(sim.kinetic_energy()) / n
+        t = float(sim.time)
+        self.history.append((t, ke))
+        if ke >= self.threshold or not math.isfinite(ke):
+            self.settled_since = None
+            return False
+        if self.settled_since is None:
+            self.settled_since = t
+        return t - self.settled_since >= self.hold_time - 1e-12
+
+
+# ---------------------------------------------------------------------------- measuring
+
+def heap_selection(cfg: ReposeConfig, centres: np.ndarray, radii: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Masks (on the disc, still in the funnel) of the final spheres."""
+    rho = np.hypot(centres[:, 0], centres[:, 1])
+    in_funnel = centres[:, 2] > cfg.funnel.outlet_height
+    on_disc = (~in_funnel) & (centres[:, 2] > -radii) & (rho < cfg.disc.diameter / 2 + radii)
+    return on_disc, in_funnel
+
+
+@dataclass
+class HeapMeasurement:
+    profile: object
+    fit: object | None
+    height_diameter_deg: float
+    error: str | None
+
+
+def measure_heap(centres: np.ndarray, radii: np.ndarray, *, pixel_mm: float = 0.5,
+                 azimuths_deg=(0.0, 45.0, 90.0, 135.0)) -> HeapMeasurement:
+    """AoR of a heap of spheres on the plane z = 0 (centres, radii in m): the Gaussian
+    inflection fit of the side-view profile and height/diameter. A heap the estimator cannot
+    fit gives ``fit = None`` and the reason in ``error``."""
+    from demcal.aor import gaussian_aor, heap_profile, height_diameter_aor
+
+    if len(radii) == 0:
+        return HeapMeasurement(None, None, math.nan, "no particles on the disc")
+    profile = heap_profile(centres, radii, pixel_mm=pixel_mm, azimuths_deg=tuple(azimuths_deg), base_z=0.0)
+    try:
+        fit = gaussian_aor(profile)
+        error = None
+    except (InputError, RuntimeError, ValueError) as exc:
+        fit, error = None, f"Gaussian fit failed: {exc}"
+    try:
+        hd = float(height_diameter_aor(profile))
+    except (InputError, RuntimeError, ValueError):
+        hd = math.nan
+    return HeapMeasurement(profile, fit, hd, error)
+
+
+def plot_heap_side(centres: np.ndarray, radii: np.ndarray, measurement: HeapMeasurement, path,
+                   *, disc_diameter: float, title: str | None = None) -> None:
+    """Side view (along y) of the heap's spheres with the averaged profile, the Gaussian fit
+    and its inflection tangents drawn over it (mm)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.collections import EllipseCollection
+
+    c = np.asarray(centres) * 1e3
+    r = np.asarray(radii) * 1e3
+    x0 = float(c[:, 0].mean()) if len(c) else 0.0
+    fig, ax = plt.subplots(figsize=(8, 4.5), dpi=120)
+    if len(c):
+        order = np.argsort(c[:, 1])  # far spheres first
+        ec = EllipseCollection(2 * r[order], 2 * r[order], 0.0, units="xy",
+                               offsets=np.column_stack([c[order, 0] - x0, c[order, 2]]),
+                               offset_transform=ax.transData, cmap="copper",
+                               edgecolors="none", alpha=0.9)
+        ec.set_array(c[order, 1])
+        ax.add_collection(ec)
+    half = disc_diameter * 1e3 / 2
+    ax.plot([-half - x0, half - x0], [0, 0], color="0.3", lw=3, solid_capstyle="butt", label="disc")
+    prof, fit = measurement.profile, measurement.fit
+    if prof is not None:
+        ax.plot(prof.x_mm, prof.y_mm, color="tab:blue", lw=1.2, label="profile (azimuth mean)")
+    if fit is not None:
+        xs = np.linspace(float(prof.x_mm.min()), float(prof.x_mm.max()), 400)
+        ys = fit.y0 + fit.A / (fit.w * math.sqrt(math.pi / 2)) * np.exp(-2 * (xs - fit.xc) ** 2 / fit.w**2)
+        ax.plot(xs, ys, color="tab:red", lw=1.5, label=f"Gaussian fit, R² = {fit.r_squared:.3f}")
+        for sign, ang in ((-1, fit.left_deg), (1, fit.right_deg)):
+            xi = fit.xc + sign * fit.w / 2
+            yi = fit.y0 + fit.A / (fit.w * math.sqrt(math.pi / 2)) * math.exp(-0.5)
+            slope = -sign * math.tan(math.radians(ang))
+            dx = np.array([-0.35, 0.35]) * fit.w
+            ax.plot(xi + dx, yi + slope * dx, color="k", lw=1, ls="--")
+            ax.annotate(f"{ang:.1f}°", (xi, yi), textcoords="offset points",
+                        xytext=(sign * 14, 6), ha="center", fontsize=9)
+    ax.set_aspect("equal")
+    ax.set_xlim(-half * 1.25, half * 1.25)
+    top = max(float((c[:, 2] + r).max()) if len(c) else 1.0, 1.0)
+    ax.set_ylim(-0.08 * half, top * 1.3 + 2)
+    ax.set_xlabel("x (mm)")
+    ax.set_ylabel("z (mm)")
+    head = f"AoR {fit.angle_deg:.1f}° (left {fit.left_deg:.1f}°, right {fit.right_deg:.1f}°)" if fit else (
+        measurement.error or "no fit")
+    ax.set_title(f"{title}: {head}" if title else head, fontsize=10)
+    ax.legend(loc="upper right", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+# ---------------------------------------------------------------------------- running
+
+def _finite_or_none(x):
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
+
+
+def _jsonable(obj):
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, (np.floating,)):
+        return _finite_or_none(float(obj))
+    if isinstance(obj, (np.integer,)):
+        return int(obj)
+    if isinstance(obj, float):
+        return _finite_or_none(obj)
+    return obj
+
+
+def run_repose(config: ReposeConfig, out_dir, progress: bool = False) -> ReposeResult:
+    """Run the AoR test of ``config`` and measure it; write everything to ``out_dir``.
+
+    Files: ``result.json`` (inputs, seed, code version, every figure; the contract keys
+    ``aor``, ``n_particles``, ``stopped_because``, ``simulated_time_s``, ``wall_time_s``),
+    ``heap_side.png`` (spheres + fit), ``profile_fit.png`` (the estimator's plot),
+    ``final_state.npz`` (centres and radii of the remaining spheres, m), and the engine's
+    trajectory (``trajectory.npz``, ``vtk/`` for ParaView) when ``run.output_every`` is set.
+    """
+    import demcal
+    from demcal.aor import plot_profile_fit
+
+    if not isinstance(config, ReposeConfig):
+        raise TypeError("run_repose needs a ReposeConfig (see demcal.config.repose.build_config)")
+    cfg = config
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+
+    sim = build_simulation(cfg)
+    n0 = int(sim.n_particles)
+    crit = SettledCriterion(cfg.run.settled_kinetic_energy, cfg.run.settled_hold_time)
+    run_kw = dict(stop_when=crit, check_every=cfg.run.check_every, progress=progress)
+    if cfg.run.output_every is not None:
+        run_kw.update(output_every=cfg.run.output_every, out_dir=out)
+    rr = sim.run(cfg.run.t_end, **run_kw)
+    engine_result = None
+    if (out / "result.json").is_file():  # the engine's own record; ours replaces it
+        try:
+            engine_result = json.loads((out / "result.json").read_text())
+        except (OSError, ValueError):
+            engine_result = None
+
+    stopped = "settled" if rr.stopped_because == "stop_when" else "t_end"
+    centres = np.asarray(sim.positions)
+    radii = np.asarray(sim.radii)
+    on_disc, in_funnel = heap_selection(cfg, centres, radii)
+    m = measure_heap(centres[on_disc], radii[on_disc], pixel_mm=cfg.measurement.pixel_mm,
+                     azimuths_deg=cfg.measurement.azimuths_deg)
+    np.savez_compressed(out / "final_state.npz", position=centres, radius=radii, on_disc=on_disc,
+                        time=float(sim.time))
+    files = {"final_state": "final_state.npz", "heap_side_png": "heap_side.png"}
+    label = f"{cfg.preset or 'custom'} preset, seed {cfg.particles.seed}"
+    plot_heap_side(centres[on_disc], radii[on_disc], m, out / "heap_side.png",
+                   disc_diameter=cfg.disc.diameter, title=label)
+    if m.fit is not None:
+        plot_profile_fit(m.profile, m.fit, out / "profile_fit.png", title=label)
+        files["profile_fit_png"] = "profile_fit.png"
+    if (out / "trajectory.npz").is_file():
+        files["trajectory"] = "trajectory.npz"
+    if (out / "vtk").is_dir():
+        files["vtk"] = "vtk/"
+    wall = time.perf_counter() - t0
+
+    fit = m.fit
+    nan = math.nan
+    heap_h = float(np.max(m.profile.y_mm)) if m.profile is not None and len(m.profile.y_mm) else nan
+    res = ReposeResult(
+        angle_deg=fit.angle_deg if fit else nan, left_deg=fit.left_deg if fit else nan,
+        right_deg=fit.right_deg if fit else nan, r_squared=fit.r_squared if fit else nan,
+        height_diameter_deg=m.height_diameter_deg, heap_height_mm=heap_h,
+        n_particles=n0, n_heap=int(on_disc.sum()), n_removed=int(rr.n_removed),
+        n_in_funnel=int(in_funnel.sum()), stopped_because=stopped,
+        settled_time_s=crit.settled_since if stopped == "settled" else None,
+        simulated_time_s=float(rr.simulated_time_s), wall_time_s=wall, steps=int(rr.steps),
+        dt_s=float(sim.dt), seed=cfg.particles.seed, out_dir=str(out), files=files,
+    )
+    notes = []
+    if res.n_in_funnel:
+        notes.append(f"{res.n_in_funnel} particles still in the funnel (outlet jammed or t_end too short)")
+    if m.error:
+        notes.append(m.error)
+    record = {
+        "aor": res.aor_dict(),
+        "n_particles": res.n_particles,
+        "stopped_because": res.stopped_because,
+        "simulated_time_s": res.simulated_time_s,
+        "wall_time_s": res.wall_time_s,
+        "settled_time_s": res.settled_time_s,
+        "height_diameter_deg": res.height_diameter_deg,
+        "heap_height_mm": res.heap_height_mm,
+        "fit": ({"y0": fit.y0, "A": fit.A, "xc": fit.xc, "w": fit.w, "stderr": dict(fit.stderr)}
+                if fit else None),
+        "n_heap": res.n_heap,
+        "n_removed": res.n_removed,
+        "n_in_funnel": res.n_in_funnel,
+        "steps": res.steps,
+        "dt_s": res.dt_s,
+        "particle_steps_per_s": res.steps * n0 / rr.wall_time_s if rr.wall_time_s > 0 else None,
+        "engine_wall_time_s": float(rr.wall_time_s),
+        "seed": res.seed,
+        "rolling_model": cfg.run.rolling_model,
+        "code_version": demcal.__version__,
+        "config": cfg.model_dump(),
+        "kinetic_energy_history": [list(h) for h in crit.history],
+        "files": files,
+        "notes": notes,
+        "engine": engine_result,
+    }
+    (out / "result.json").write_text(json.dumps(_jsonable(record), indent=2) + "\n")
+    res.files["result"] = "result.json"
+    return res
+
+
+def result_summary(res: ReposeResult) -> dict:
+    """The figures of a run as a flat JSON-ready dict (what ``demcal repose --json`` prints)."""
+    d = asdict(res)
+    d["aor"] = res.aor_dict()
+    return _jsonable(d)
