@@ -1,0 +1,96 @@
+"""The DEM angle-of-repose test end to end (quick preset): settles, fits, responds to the
+parameters the study found significant, is reproducible.
+
+The runs are shared between tests through one module-scoped cache: six quick runs in all
+(base, the same seed again, another seed, and one run per lowered parameter; the base run is
+the high side of every pair).
+"""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from demcal.config.repose import build_config
+from demcal.scenes.repose import run_repose
+
+pytestmark = pytest.mark.slow
+
+BASE = ["particles.seed=1"]
+# Each pair changes one particle-particle coefficient from the base (μs 0.6, μr 0.1, γ 0.5)
+# to the bottom of the design's range, all else equal and the same seed.
+LOWERED = {
+    "static_friction": "particle_particle.static_friction=0.2",
+    "rolling_friction": "particle_particle.rolling_friction=0.02",
+    "surface_energy": "particle_particle.surface_energy=0.0",
+}
+
+
+@pytest.fixture(scope="module")
+def quick_run(tmp_path_factory):
+    cache = {}
+    root = tmp_path_factory.mktemp("repose")
+
+    def get(name, sets=()):
+        if name not in cache:
+            out = root / name
+            cfg = build_config(preset="quick", sets=[*BASE, *sets])
+            cache[name] = (run_repose(cfg, out), out)
+        return cache[name]
+
+    return get
+
+
+def test_quick_settles_with_a_good_fit(quick_run):
+    res, out = quick_run("base")
+    assert res.stopped_because == "settled"
+    assert res.settled_time_s is not None and res.settled_time_s < res.simulated_time_s
+    assert res.simulated_time_s < 3.0
+    assert res.n_in_funnel == 0
+    assert res.n_heap + res.n_removed == res.n_particles
+    assert math.isfinite(res.angle_deg) and 15.0 < res.angle_deg < 60.0
+    assert res.r_squared > 0.95
+    assert math.isfinite(res.height_diameter_deg)
+
+
+def test_result_json_and_files(quick_run):
+    res, out = quick_run("base")
+    rec = json.loads((out / "result.json").read_text())
+    assert set(rec["aor"]) == {"angle_deg", "left_deg", "right_deg", "r_squared"}
+    assert rec["aor"]["angle_deg"] == res.angle_deg
+    assert rec["aor"]["angle_deg"] == pytest.approx((rec["aor"]["left_deg"] + rec["aor"]["right_deg"]) / 2)
+    assert rec["n_particles"] == res.n_particles
+    assert rec["stopped_because"] == "settled"
+    assert rec["simulated_time_s"] > 0 and rec["wall_time_s"] > 0
+    assert rec["seed"] == 1 and rec["code_version"]
+    assert rec["config"]["particle_particle"]["surface_energy"] == 0.5
+    for f in ("heap_side.png", "profile_fit.png", "final_state.npz", "trajectory.npz"):
+        assert (out / f).is_file(), f
+    assert any((out / "vtk").iterdir())
+    final = np.load(out / "final_state.npz")
+    assert final["position"].shape == (res.n_heap + res.n_in_funnel, 3)
+
+
+def test_same_seed_identical(quick_run):
+    a, out_a = quick_run("base")
+    b, out_b = quick_run("base_again")
+    assert b.angle_deg == a.angle_deg
+    assert b.steps == a.steps
+    np.testing.assert_array_equal(np.load(out_a / "final_state.npz")["position"],
+                                  np.load(out_b / "final_state.npz")["position"])
+
+
+def test_other_seed_within_2_degrees(quick_run):
+    a, _ = quick_run("base")
+    b, _ = quick_run("seed2", ["particles.seed=2"])
+    assert b.r_squared > 0.95
+    assert abs(b.angle_deg - a.angle_deg) < 2.0
+
+
+@pytest.mark.parametrize("factor", list(LOWERED))
+def test_aor_rises_with_factor(quick_run, factor):
+    high, _ = quick_run("base")
+    low, _ = quick_run(f"low_{factor}", [LOWERED[factor]])
+    assert low.stopped_because == "settled"
+    assert high.angle_deg > low.angle_deg + 2.0, (factor, low.angle_deg, high.angle_deg)
