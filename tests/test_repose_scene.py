@@ -1,0 +1,65 @@
+"""Building the AoR scene: walls (analytic or STL), domain box, settled criterion."""
+
+import numpy as np
+import pytest
+
+from demcal.config.repose import build_config
+from demcal.dem.walls import ConeWall, DiscWall, MeshWall
+from demcal.errors import InputError
+from demcal.scenes.repose import SettledCriterion, build_walls, domain_box, initial_particles
+
+
+def test_analytic_walls_match_config():
+    cfg = build_config(preset="quick")
+    funnel, disc = build_walls(cfg)
+    assert isinstance(funnel, ConeWall) and isinstance(disc, DiscWall)
+    assert funnel.center[2] == pytest.approx(cfg.funnel.outlet_height)
+    assert funnel.radius_bottom == pytest.approx(cfg.funnel.outlet_diameter / 2)
+    assert funnel.radius_top == pytest.approx(cfg.funnel.top_diameter / 2)
+    assert disc.radius == pytest.approx(cfg.disc.diameter / 2) and disc.center[2] == 0.0
+
+
+def test_stl_walls(tmp_path):
+    trimesh = pytest.importorskip("trimesh")
+    path = tmp_path / "disc.stl"
+    trimesh.creation.cylinder(radius=20.0, height=1.0, sections=32).export(path)  # mm
+    cfg = build_config(preset="quick", sets=[f'disc.stl="{path}"', "disc.stl_scale=0.001"])
+    funnel, disc = build_walls(cfg)
+    assert isinstance(disc, MeshWall)
+    assert np.abs(disc.vertices[:, :2]).max() == pytest.approx(0.02, rel=1e-6)
+    cfg = build_config(preset="quick", sets=[f'funnel.stl="{tmp_path / "none.stl"}"'])
+    with pytest.raises(InputError, match="no such STL file"):
+        build_walls(cfg)
+
+
+def test_domain_contains_fill_and_ends_below_disc():
+    cfg = build_config(preset="quick")
+    r, x = initial_particles(cfg)
+    lo, hi = domain_box(cfg, float(x[:, 2].max() + r.max()))
+    assert np.all(x - r[:, None] > lo) and np.all(x + r[:, None] < hi)
+    assert lo[2] < 0 and hi[0] > cfg.disc.diameter / 2
+
+
+class _FakeState:
+    """Just the two attributes the criterion reads, set by hand."""
+
+    def __init__(self):
+        self.time, self.n_particles, self._ke = 0.0, 10, 0.0
+
+    def kinetic_energy(self):
+        return self._ke
+
+
+def test_settled_criterion_needs_the_hold_time():
+    crit = SettledCriterion(threshold=1e-10, hold_time=0.1)
+    s = _FakeState()
+    # (time, total kinetic energy of the 10 particles): quiet at 0, a burst, a short quiet
+    # spell broken at 0.20, then quiet from 0.25 on
+    seq = [(0.00, 0.0), (0.05, 1e-6), (0.10, 5e-10), (0.15, 5e-10), (0.20, 2e-9),
+           (0.25, 5e-10), (0.30, 5e-10), (0.35, 5e-10)]
+    out = []
+    for t, ke in seq:  # total energy of 10 particles
+        s.time, s._ke = t, ke
+        out.append(crit(s))
+    assert out == [False] * 7 + [True]
+    assert crit.settled_since == pytest.approx(0.25)
