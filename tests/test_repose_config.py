@@ -45,7 +45,7 @@ def test_layers_preset_file_set():
     assert cfg.particles.count == 500                        # file wins over preset
     assert cfg.particles.radius_mean == pytest.approx(1e-3)  # model default kept
     assert cfg.particle_particle.static_friction == 0.9      # --set wins
-    assert cfg.particle_particle.surface_energy == 0.5
+    assert cfg.particle_particle.surface_energy == 0.05
     assert cfg.measurement.azimuths_deg == [0.0, 90.0]
 
 

@@ -48,7 +48,8 @@ def test_empty_heap_is_reported_not_raised():
 
 def test_heap_selection():
     cfg = build_config(preset="quick")
-    c = np.array([[0, 0, 0.001], [0.019, 0, 0.001], [0.03, 0, 0.001], [0, 0, 0.07], [0, 0, -0.01]])
+    # on the disc, hanging at its rim (20 mm + 1.5 mm), gone past it, in the funnel, falling below
+    c = np.array([[0, 0, 0.001], [0.0215, 0, 0.0], [0.03, 0, 0.001], [0, 0, 0.05], [0, 0, -0.01]])
     r = np.full(5, 1e-3)
     on_disc, in_funnel = heap_selection(cfg, c, r)
     assert on_disc.tolist() == [True, True, False, False, False]

@@ -102,3 +102,16 @@ def test_paper_preset_fits_and_is_fast():
     r, x = initial_particles(cfg)
     assert len(r) == cfg.particles.count
     _check_packing(x, r, funnel_frustum(cfg))
+
+
+def test_factory_batch_avoids_obstacles_and_stays_in_zone():
+    f = Frustum(z_bottom=0.075, radius_bottom=0.016, radius_top=0.022, height=0.015)
+    rng = np.random.default_rng(4)
+    obs_r = truncated_normal_radii(150, 1e-3, 1e-4, 3.0, rng)
+    obs_x = pack_in_funnel(obs_r, f, rng)  # the lower part of the zone is occupied
+    new_r = truncated_normal_radii(3000, 1e-3, 1e-4, 3.0, rng)
+    x = pack_in_funnel(new_r, f, rng, z_max=f.z_top, obstacles=(obs_x, obs_r), order="random")
+    m = len(x)
+    assert 0 < m < 3000  # the zone holds only so many
+    assert np.all(x[:, 2] <= f.z_top)
+    _check_packing(np.vstack([obs_x, x]), np.concatenate([obs_r, new_r[:m]]), f)

@@ -87,7 +87,13 @@ class ParticlesConfig(StrictModel):
     """Sphere radii ~ normal(radius_mean, radius_sd) truncated at ± truncation_sd · sd.
 
     Give ``count`` or ``total_mass`` (kg), not both. ``seed`` drives the radii and the
-    packing, so one seed gives one initial state.
+    placement, so one seed gives one run.
+
+    ``fill = "factory"`` (default) inserts ``feed_rate`` particles per second, a batch every
+    ``feed_interval`` s, at free places in the upper ``feed_zone`` fraction of the funnel
+    (EDEM's usual dynamic factory). ``fill = "packed"`` starts with all of them in a loose
+    packing in the funnel; cohesive fills (surface energy ≳ 0.1 J/m²) then arch over the
+    outlet and jam, as a real cohesive powder would.
     """
 
     radius_mean: float = Field(gt=0)
@@ -96,6 +102,10 @@ class ParticlesConfig(StrictModel):
     count: int | None = None
     total_mass: float | None = None
     seed: int = 0
+    fill: Literal["factory", "packed"] = "factory"
+    feed_rate: float = Field(default=5000.0, gt=0)     # particles per second
+    feed_interval: float = Field(default=0.01, gt=0)   # s between batches
+    feed_zone: float = Field(default=0.5, gt=0, le=1)  # upper fraction of the funnel height
 
     @model_validator(mode="after")
     def _check(self) -> "ParticlesConfig":
@@ -165,7 +175,7 @@ class ReposeConfig(StrictModel):
     steel: MaterialConfig = Field(default_factory=_default_steel)
     particle_particle: InteractionConfig = Field(
         default_factory=lambda: InteractionConfig(
-            restitution=0.5, static_friction=0.6, rolling_friction=0.1, surface_energy=0.5
+            restitution=0.5, static_friction=0.6, rolling_friction=0.1, surface_energy=0.05
         )
     )
     particle_steel: InteractionConfig = Field(
@@ -175,7 +185,7 @@ class ReposeConfig(StrictModel):
     )
     funnel: FunnelConfig = Field(
         default_factory=lambda: FunnelConfig(
-            top_diameter=0.13, outlet_diameter=0.02, height=0.10, outlet_height=0.15
+            top_diameter=0.13, outlet_diameter=0.04, height=0.10, outlet_height=0.15
         )
     )
     disc: DiscConfig = Field(default_factory=lambda: DiscConfig(diameter=0.15))
@@ -204,15 +214,16 @@ class ReposeConfig(StrictModel):
 
 # Presets: partial tables laid over the model defaults (which are the study's instrument).
 PRESETS: dict[str, dict] = {
-    # The study's scale: the heap covers the 150 mm disc (~60 000 spheres of 1 mm).
-    "paper": {},
-    # Small and fast, same physics: a 40 mm disc, ~1000 spheres, a 60 mm drop; G at the
-    # bottom of the range gives the largest Rayleigh step.
+    # The study's scale: the heap covers the 150 mm disc (60 000 spheres of 1 mm fed at
+    # 30 000 /s through a 40 mm outlet).
+    "paper": {"particles": {"feed_rate": 30000.0}},
+    # Small and fast, same physics: a 40 mm disc, 1000 spheres fed at 4000 /s through a 14 mm
+    # outlet 40 mm above the disc; G at the bottom of the range gives the largest Rayleigh step.
     "quick": {
-        "funnel": {"top_diameter": 0.04, "outlet_diameter": 0.014, "height": 0.03, "outlet_height": 0.06},
+        "funnel": {"top_diameter": 0.044, "outlet_diameter": 0.014, "height": 0.03, "outlet_height": 0.04},
         "disc": {"diameter": 0.04},
-        "particles": {"count": 1000},
-        "run": {"t_end": 3.0, "output_every": 0.1},
+        "particles": {"count": 1000, "feed_rate": 4000.0},
+        "run": {"t_end": 3.0, "output_every": 0.1, "settled_hold_time": 0.05},
     },
 }
 

@@ -129,45 +129,78 @@ def pack_in_funnel(
     rng: np.random.Generator,
     *,
     gap: float = 0.01,
+    z_max: float | None = None,
+    obstacles: tuple[np.ndarray, np.ndarray] | None = None,
+    order: str = "bottom",
 ) -> np.ndarray:
     """Place spheres of the given radii inside ``funnel`` without overlaps (m).
 
-    Returns the centres, shape (N, 3), filled from the outlet upwards. ``gap`` widens the
+    Returns the centres of the first M of the spheres, shape (M, 3). ``gap`` widens the
     lattice spacing (fraction of the largest diameter) so no two spheres start touching.
-    The fill continues above the frustum's top in a cylinder of the top radius when the
-    frustum cannot hold them all.
+
+    Without ``z_max`` all N are placed (M = N), filled from the outlet upwards and, when the
+    frustum is full, into a cylinder of the top radius above it. With ``z_max`` only the
+    sites below it are used and M ≤ N. ``obstacles`` = (centres, radii) of spheres already
+    there, which the new ones must not overlap. ``order`` = "bottom" fills the lowest sites
+    first, "random" picks sites anywhere in the region (a particle factory).
     """
     radii = np.asarray(radii, float)
     n = radii.size
     if n == 0:
         raise InputError("no particles to pack")
+    if order not in ("bottom", "random"):
+        raise ValueError(f"order must be 'bottom' or 'random', got {order!r}")
     r_max = float(radii.max())
     spacing = 2.0 * r_max * (1.0 + gap)
     half = spacing / 2.0
-    if funnel.radius_top * funnel.cos_half_angle < half or funnel.radius_top < half:
+    if funnel.radius_top < half:
         raise InputError("the funnel is too narrow to hold one particle")
-    # height of fill needed: volume at ~0.7 of FCC density, then grow until enough sites
-    fcc_volume_per_site = spacing**3 / math.sqrt(2.0)
-    z_span = funnel.height
-    while True:
-        z1 = funnel.z_bottom + z_span
+    obs_tree = None
+    if obstacles is not None and len(obstacles[1]):
+        from scipy.spatial import cKDTree
+
+        obs_x, obs_r = np.asarray(obstacles[0], float), np.asarray(obstacles[1], float)
+        obs_tree = cKDTree(obs_x)
+
+    def free_sites(z1: float) -> np.ndarray:
         sites = _fcc_sites(spacing, funnel.radius_top, funnel.z_bottom, z1, rng)
         rho = np.hypot(sites[:, 0], sites[:, 1])
-        ok = (funnel.clearance(rho, sites[:, 2]) >= half) & (sites[:, 2] <= z1)
-        sites = sites[ok]
-        if sites.shape[0] >= n:
-            break
-        missing = n - sites.shape[0]
-        z_span += 1.2 * missing * fcc_volume_per_site / (math.pi * funnel.radius_top**2) + spacing
-    # lowest n sites (random tie-break within a layer), radii dealt at random
-    order = np.lexsort((rng.random(sites.shape[0]), np.round(sites[:, 2] / (1e-3 * spacing))))
-    sites = sites[order[:n]]
-    r = radii  # radii keep the caller's order; the sites are dealt at random
-    site_of = rng.permutation(n)
-    centres = sites[site_of]
+        sites = sites[(funnel.clearance(rho, sites[:, 2]) >= half) & (sites[:, 2] <= z1)]
+        if obs_tree is not None and len(sites):
+            # a site is free when every obstacle's surface is at least s/2 away
+            near = obs_tree.query_ball_point(sites, half + float(obs_r.max()))
+            ok = np.ones(len(sites), bool)
+            for k, idx in enumerate(near):
+                if idx:
+                    d = np.linalg.norm(obs_x[idx] - sites[k], axis=1) - obs_r[idx]
+                    ok[k] = bool(d.min() >= half)
+            sites = sites[ok]
+        return sites
+
+    if z_max is not None:
+        sites = free_sites(z_max)
+    else:
+        # grow the fill height until there are enough sites
+        fcc_volume_per_site = spacing**3 / math.sqrt(2.0)
+        z_span = funnel.height
+        while True:
+            sites = free_sites(funnel.z_bottom + z_span)
+            if sites.shape[0] >= n:
+                break
+            missing = n - sites.shape[0]
+            z_span += 1.2 * missing * fcc_volume_per_site / (math.pi * funnel.radius_top**2) + spacing
+    m = min(n, sites.shape[0])
+    if order == "bottom":
+        # lowest sites first (random tie-break within a layer)
+        pick = np.lexsort((rng.random(sites.shape[0]), np.round(sites[:, 2] / (1e-3 * spacing))))
+    else:
+        pick = rng.permutation(sites.shape[0])
+    sites = sites[pick[:m]]
+    r = radii[:m]  # radii keep the caller's order; the sites are dealt at random
+    centres = sites[rng.permutation(m)]
     # jitter each sphere within a ball of radius s/2 - r_i around its site
     reach = np.maximum(half - r, 0.0) * (1.0 - 1e-9)
-    direction = rng.normal(size=(n, 3))
+    direction = rng.normal(size=(m, 3))
     direction /= np.linalg.norm(direction, axis=1)[:, None]
-    length = reach * rng.random(n) ** (1.0 / 3.0)
+    length = reach * rng.random(m) ** (1.0 / 3.0)
     return centres + direction * length[:, None]

@@ -68,17 +68,29 @@ class ReposeResult:
 
 # ---------------------------------------------------------------------------- building
 
-def initial_particles(cfg: ReposeConfig) -> tuple[np.ndarray, np.ndarray]:
-    """Radii (N,) and centres (N, 3) of the initial fill, from ``cfg.particles.seed`` (m)."""
+def particle_radii(cfg: ReposeConfig, rng: np.random.Generator) -> np.ndarray:
+    """Radii of all the run's spheres, from ``cfg.particles`` (m)."""
     p = cfg.particles
-    rng = np.random.default_rng(p.seed)
     if p.count is not None:
-        radii = truncated_normal_radii(p.count, p.radius_mean, p.radius_sd, p.truncation_sd, rng)
-    else:
-        radii = radii_for_mass(p.total_mass, cfg.material.density, p.radius_mean, p.radius_sd,
-                               p.truncation_sd, rng)
+        return truncated_normal_radii(p.count, p.radius_mean, p.radius_sd, p.truncation_sd, rng)
+    return radii_for_mass(p.total_mass, cfg.material.density, p.radius_mean, p.radius_sd,
+                          p.truncation_sd, rng)
+
+
+def initial_particles(cfg: ReposeConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Radii (N,) and centres (N, 3) of a packed fill of the funnel, from the seed (m)."""
+    rng = np.random.default_rng(cfg.particles.seed)
+    radii = particle_radii(cfg, rng)
     centres = pack_in_funnel(radii, funnel_frustum(cfg), rng)
     return radii, centres
+
+
+def feed_zone(cfg: ReposeConfig) -> Frustum:
+    """Where the factory inserts: the upper ``particles.feed_zone`` part of the funnel."""
+    f = funnel_frustum(cfg)
+    z0 = f.z_bottom + (1.0 - cfg.particles.feed_zone) * f.height
+    return Frustum(z_bottom=z0, radius_bottom=float(f.radius_at(z0)), radius_top=f.radius_top,
+                   height=f.z_top - z0)
 
 
 def funnel_frustum(cfg: ReposeConfig) -> Frustum:
@@ -122,8 +134,20 @@ def domain_box(cfg: ReposeConfig, top_z: float) -> tuple[tuple[float, float, flo
     return (-half, -half, -DROP_OUT_DEPTH), (half, half, z_top)
 
 
-def build_simulation(cfg: ReposeConfig):
-    """The :class:`demcal.dem.Simulation` of the AoR test, at t = 0."""
+def time_step(cfg: ReposeConfig, radii: np.ndarray) -> float:
+    """dt = ``run.dt_rayleigh_fraction`` × Rayleigh step of the smallest sphere (s)."""
+    from demcal.dem.materials import rayleigh_time_step
+
+    m = cfg.material
+    return cfg.run.dt_rayleigh_fraction * rayleigh_time_step(float(np.min(radii)), m.density,
+                                                             m.shear_modulus, m.poisson)
+
+
+def make_simulation(cfg: ReposeConfig, position, radius, velocity=None, angular_velocity=None, *,
+                    dt: float, top_z: float):
+    """A :class:`demcal.dem.Simulation` of the instrument with these spheres (t = 0)."""
+    import warnings
+
     from demcal.dem.materials import InteractionPair, Material
     from demcal.dem.simulation import ParticleSet, Simulation
 
@@ -136,12 +160,25 @@ def build_simulation(cfg: ReposeConfig):
                         surface_energy=c.surface_energy)
         for other, c in ((mat.name, cfg.particle_particle), (steel.name, cfg.particle_steel))
     ]
+    particles = ParticleSet(position=position, radius=radius, material=mat.name,
+                            velocity=velocity, angular_velocity=angular_velocity)
+    lo, hi = domain_box(cfg, top_z)
+    # impact speed for the engine's contact-time check: free fall from the top of the box
+    v_max = math.sqrt(2 * 9.81 * (hi[2] - lo[2]))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        sim = Simulation(materials, interactions, particles, build_walls(cfg), dt=dt,
+                         rolling_model=cfg.run.rolling_model, domain_min=lo, domain_max=hi,
+                         max_impact_speed=v_max)
+    sim.repose_warnings = [str(w.message) for w in caught]
+    return sim
+
+
+def build_simulation(cfg: ReposeConfig):
+    """The :class:`demcal.dem.Simulation` of the AoR test with the packed fill, at t = 0."""
     radii, centres = initial_particles(cfg)
-    particles = ParticleSet(position=centres, radius=radii, material=mat.name)
-    lo, hi = domain_box(cfg, float(centres[:, 2].max() + radii.max()))
-    return Simulation(materials, interactions, particles, build_walls(cfg),
-                      dt_rayleigh_fraction=cfg.run.dt_rayleigh_fraction,
-                      rolling_model=cfg.run.rolling_model, domain_min=lo, domain_max=hi)
+    return make_simulation(cfg, centres, radii, dt=time_step(cfg, radii),
+                           top_z=float(centres[:, 2].max() + radii.max()))
 
 
 class SettledCriterion:
@@ -157,11 +194,12 @@ class SettledCriterion:
         self.hold_time = hold_time
         self.settled_since: float | None = None
         self.history: list[tuple[float, float]] = []  # (t, mean kinetic energy per particle)
+        self.offset = 0.0  # added to sim.time (a run made of several engine runs)
 
     def __call__(self, sim) -> bool:
         n = max(int(sim.n_particles), 1)
         ke = float(sim.kinetic_energy()) / n
-        t = float(sim.time)
+        t = float(sim.time) + self.offset
         self.history.append((t, ke))
         if ke >= self.threshold or not math.isfinite(ke):
             self.settled_since = None
@@ -171,13 +209,186 @@ class SettledCriterion:
         return t - self.settled_since >= self.hold_time - 1e-12
 
 
+@dataclass
+class Pour:
+    """What the DEM part of an AoR run produced (before measuring)."""
+
+    position: np.ndarray          # (M, 3) spheres left at the end, m
+    radius: np.ndarray            # (M,)
+    n_particles: int              # all spheres of the run (inserted or packed)
+    n_inserted: int               # how many got into the funnel (factory: may stop short)
+    n_removed: int                # left the box (fell off the disc)
+    steps: int
+    dt: float
+    simulated_time_s: float
+    stopped_because: str          # "settled" or "t_end"
+    settled_since: float | None
+    engine_wall_time_s: float
+    particle_steps: int           # Σ over steps of the spheres in the run
+    engine_runs: int              # engine restarts (one per factory batch)
+    kinetic_energy_history: list
+    warnings: list
+
+
+class _PourProgress:
+    """A rich bar over simulated time: particles, kinetic energy, ETA."""
+
+    def __init__(self, t_end: float):
+        from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+        self.progress = Progress(
+            TextColumn("[bold]repose"), BarColumn(), TextColumn("t = {task.fields[t]:.3f} s"),
+            TextColumn("{task.fields[n]} particles"), TextColumn("KE {task.fields[ke]:.3g} J"),
+            TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn())
+        self.task = self.progress.add_task("pour", total=t_end, t=0.0, n=0, ke=0.0)
+        self.progress.start()
+
+    def update(self, t: float, n: int, ke: float) -> None:
+        self.progress.update(self.task, completed=t, t=t, n=n, ke=ke)
+
+    def close(self) -> None:
+        self.progress.stop()
+
+
+def simulate_pour(cfg: ReposeConfig, out_dir=None, progress: bool = False) -> Pour:
+    """Run the DEM part of the AoR test: fill (factory or packed), pour, settle.
+
+    The factory is made of engine restarts: every ``feed_interval`` the state of the spheres
+    (positions, velocities, spins) goes into a new :class:`Simulation` with the next batch
+    added at free places of the feed zone. A restart forgets the tangential-spring history of
+    the contacts, which rebuilds within a few steps (its stored displacement is a few µm at
+    these loads), and keeps everything else; the time step is the same throughout. Frames of
+    all spheres (NaN before insertion and after removal) go to ``out_dir`` every
+    ``run.output_every`` s.
+    """
+    from demcal.dem.io import TrajectoryWriter
+
+    p, rc = cfg.particles, cfg.run
+    rng = np.random.default_rng(p.seed)
+    radii = particle_radii(cfg, rng)
+    n_all = radii.size
+    dt = time_step(cfg, radii)
+    step_of = lambda t: max(1, int(round(t / dt)))  # noqa: E731
+    end_step = int(math.ceil(rc.t_end / dt - 1e-9))
+    out_steps = step_of(rc.output_every) if (rc.output_every is not None and out_dir is not None) else None
+
+    x = np.zeros((n_all, 3))
+    v = np.zeros((n_all, 3))
+    w = np.zeros((n_all, 3))
+    alive = np.zeros(n_all, bool)   # in the run now
+    placed = np.zeros(n_all, bool)  # ever inserted
+    if p.fill == "packed":
+        x[:] = pack_in_funnel(radii, funnel_frustum(cfg), rng)
+        alive[:] = placed[:] = True
+        feed_steps = None
+        batch = 0
+    else:
+        feed_steps = step_of(p.feed_interval)
+        batch = max(1, int(round(p.feed_rate * feed_steps * dt)))
+        zone = feed_zone(cfg)
+    top_z = float(max(cfg.funnel.outlet_height + cfg.funnel.height,
+                      (x[alive, 2] + radii[alive]).max() if alive.any() else 0.0))
+    crit = SettledCriterion(rc.settled_kinetic_energy, rc.settled_hold_time)
+    writer = TrajectoryWriter(out_dir, radii) if out_steps else None
+    bar = _PourProgress(rc.t_end) if progress else None
+
+    step = 0
+    n_removed = 0
+    engine_wall = 0.0
+    particle_steps = 0
+    runs = 0
+    stopped = "t_end"
+    warn: list[str] = []
+    sim = None
+    gid = np.zeros(0, np.int64)
+
+    def sync():  # engine state -> global arrays
+        nonlocal n_removed
+        act = sim.active
+        gone = gid[~act]
+        n_removed_now = int((alive[gone]).sum())
+        alive[gone] = False
+        n_removed += n_removed_now
+        keep = gid[act]
+        x[keep], v[keep], w[keep] = sim.positions, sim.velocities, sim.angular_velocities
+
+    def frame():
+        fx, fv, fw = (np.where(alive[:, None], a, np.nan) for a in (x, v, w))
+        writer.append(step * dt, fx, fv, fw)
+
+    try:
+        while True:
+            pending = np.flatnonzero(~placed)
+            inserting = feed_steps is not None and pending.size > 0 and step % feed_steps == 0
+            if sim is None or inserting:
+                if sim is not None:
+                    sync()
+                if inserting:
+                    new = pending[:batch]
+                    obstacles = (x[alive], radii[alive])
+                    pos = pack_in_funnel(radii[new], zone, rng, z_max=zone.z_top, obstacles=obstacles,
+                                         order="random")
+                    got = new[: len(pos)]
+                    x[got], v[got], w[got] = pos, 0.0, 0.0
+                    alive[got] = placed[got] = True
+                if not alive.any():
+                    break
+                gid = np.flatnonzero(alive)
+                sim = make_simulation(cfg, x[gid], radii[gid], v[gid], w[gid], dt=dt, top_z=top_z)
+                warn.extend(m for m in sim.repose_warnings if m not in warn)
+                runs += 1
+                base = step
+                if writer is not None and step == 0:
+                    frame()
+            # next event: a batch, a frame, the end
+            nxt = end_step
+            if feed_steps is not None and (~placed).any():
+                nxt = min(nxt, (step // feed_steps + 1) * feed_steps)
+            if out_steps:
+                nxt = min(nxt, (step // out_steps + 1) * out_steps)
+            may_settle = not (~placed).any()
+            crit.offset = base * dt
+            n_before = sim.n_particles
+            rr = sim.run((nxt - base) * dt, stop_when=crit if may_settle else None,
+                         check_every=rc.check_every)
+            engine_wall += rr.wall_time_s
+            particle_steps += rr.steps * (n_before + sim.n_particles) // 2
+            step = base + sim.step_count
+            sync()
+            if writer is not None and (rr.stopped_because == "stop_when" or step % out_steps == 0
+                                       or step >= end_step):
+                frame()
+            if bar is not None:
+                bar.update(step * dt, int(alive.sum()), sim.kinetic_energy())
+            if rr.stopped_because == "stop_when":
+                stopped = "settled"
+                break
+            if step >= end_step:
+                break
+    finally:
+        if bar is not None:
+            bar.close()
+        if writer is not None:
+            writer.close()
+    return Pour(position=x[alive].copy(), radius=radii[alive].copy(), n_particles=n_all,
+                n_inserted=int(placed.sum()), n_removed=n_removed, steps=step, dt=dt,
+                simulated_time_s=step * dt, stopped_because=stopped,
+                settled_since=crit.settled_since if stopped == "settled" else None,
+                engine_wall_time_s=engine_wall, particle_steps=int(particle_steps), engine_runs=runs,
+                kinetic_energy_history=[list(h) for h in crit.history], warnings=warn)
+
+
 # ---------------------------------------------------------------------------- measuring
 
 def heap_selection(cfg: ReposeConfig, centres: np.ndarray, radii: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Masks (on the disc, still in the funnel) of the final spheres."""
+    """Masks (on the disc, still in the funnel) of the final spheres.
+
+    On the disc: below the outlet, not below the disc's face by more than a diameter and
+    within a diameter of its rim (spheres hanging on at the rim count).
+    """
     rho = np.hypot(centres[:, 0], centres[:, 1])
     in_funnel = centres[:, 2] > cfg.funnel.outlet_height
-    on_disc = (~in_funnel) & (centres[:, 2] > -radii) & (rho < cfg.disc.diameter / 2 + radii)
+    on_disc = (~in_funnel) & (centres[:, 2] > -2 * radii) & (rho < cfg.disc.diameter / 2 + 2 * radii)
     return on_disc, in_funnel
 
 
@@ -306,28 +517,13 @@ def run_repose(config: ReposeConfig, out_dir, progress: bool = False) -> ReposeR
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
 
-    sim = build_simulation(cfg)
-    n0 = int(sim.n_particles)
-    crit = SettledCriterion(cfg.run.settled_kinetic_energy, cfg.run.settled_hold_time)
-    run_kw = dict(stop_when=crit, check_every=cfg.run.check_every, progress=progress)
-    if cfg.run.output_every is not None:
-        run_kw.update(output_every=cfg.run.output_every, out_dir=out)
-    rr = sim.run(cfg.run.t_end, **run_kw)
-    engine_result = None
-    if (out / "result.json").is_file():  # the engine's own record; ours replaces it
-        try:
-            engine_result = json.loads((out / "result.json").read_text())
-        except (OSError, ValueError):
-            engine_result = None
-
-    stopped = "settled" if rr.stopped_because == "stop_when" else "t_end"
-    centres = np.asarray(sim.positions)
-    radii = np.asarray(sim.radii)
+    pour = simulate_pour(cfg, out if cfg.run.output_every is not None else None, progress=progress)
+    centres, radii = pour.position, pour.radius
     on_disc, in_funnel = heap_selection(cfg, centres, radii)
     m = measure_heap(centres[on_disc], radii[on_disc], pixel_mm=cfg.measurement.pixel_mm,
                      azimuths_deg=cfg.measurement.azimuths_deg)
     np.savez_compressed(out / "final_state.npz", position=centres, radius=radii, on_disc=on_disc,
-                        time=float(sim.time))
+                        time=pour.simulated_time_s)
     files = {"final_state": "final_state.npz", "heap_side_png": "heap_side.png"}
     label = f"{cfg.preset or 'custom'} preset, seed {cfg.particles.seed}"
     plot_heap_side(centres[on_disc], radii[on_disc], m, out / "heap_side.png",
@@ -348,13 +544,16 @@ def run_repose(config: ReposeConfig, out_dir, progress: bool = False) -> ReposeR
         angle_deg=fit.angle_deg if fit else nan, left_deg=fit.left_deg if fit else nan,
         right_deg=fit.right_deg if fit else nan, r_squared=fit.r_squared if fit else nan,
         height_diameter_deg=m.height_diameter_deg, heap_height_mm=heap_h,
-        n_particles=n0, n_heap=int(on_disc.sum()), n_removed=int(rr.n_removed),
-        n_in_funnel=int(in_funnel.sum()), stopped_because=stopped,
-        settled_time_s=crit.settled_since if stopped == "settled" else None,
-        simulated_time_s=float(rr.simulated_time_s), wall_time_s=wall, steps=int(rr.steps),
-        dt_s=float(sim.dt), seed=cfg.particles.seed, out_dir=str(out), files=files,
+        n_particles=pour.n_particles, n_heap=int(on_disc.sum()), n_removed=pour.n_removed,
+        n_in_funnel=int(in_funnel.sum()), stopped_because=pour.stopped_because,
+        settled_time_s=pour.settled_since, simulated_time_s=pour.simulated_time_s,
+        wall_time_s=wall, steps=pour.steps, dt_s=pour.dt, seed=cfg.particles.seed,
+        out_dir=str(out), files=files,
     )
-    notes = []
+    notes = list(pour.warnings)
+    if pour.n_inserted < pour.n_particles:
+        notes.append(f"only {pour.n_inserted} of {pour.n_particles} particles got into the funnel "
+                     "(the feed zone stayed full: feed_rate above what the outlet passes, or t_end too short)")
     if res.n_in_funnel:
         notes.append(f"{res.n_in_funnel} particles still in the funnel (outlet jammed or t_end too short)")
     if m.error:
@@ -373,18 +572,21 @@ def run_repose(config: ReposeConfig, out_dir, progress: bool = False) -> ReposeR
         "n_heap": res.n_heap,
         "n_removed": res.n_removed,
         "n_in_funnel": res.n_in_funnel,
+        "n_inserted": pour.n_inserted,
         "steps": res.steps,
         "dt_s": res.dt_s,
-        "particle_steps_per_s": res.steps * n0 / rr.wall_time_s if rr.wall_time_s > 0 else None,
-        "engine_wall_time_s": float(rr.wall_time_s),
+        "particle_steps": pour.particle_steps,
+        "particle_steps_per_s": (pour.particle_steps / pour.engine_wall_time_s
+                                 if pour.engine_wall_time_s > 0 else None),
+        "engine_wall_time_s": pour.engine_wall_time_s,
+        "engine_runs": pour.engine_runs,
         "seed": res.seed,
         "rolling_model": cfg.run.rolling_model,
         "code_version": demcal.__version__,
         "config": cfg.model_dump(),
-        "kinetic_energy_history": [list(h) for h in crit.history],
+        "kinetic_energy_history": pour.kinetic_energy_history,
         "files": files,
         "notes": notes,
-        "engine": engine_result,
     }
     (out / "result.json").write_text(json.dumps(_jsonable(record), indent=2) + "\n")
     res.files["result"] = "result.json"
