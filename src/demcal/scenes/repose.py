@@ -54,6 +54,7 @@ class ReposeResult:
     steps: int
     dt_s: float
     seed: int
+    n_inserted: int = 0              # got into the funnel (factory; = n_particles normally)
     out_dir: str | None = None
     files: dict[str, str] = field(default_factory=dict)
 
@@ -548,7 +549,7 @@ def run_repose(config: ReposeConfig, out_dir, progress: bool = False) -> ReposeR
         n_in_funnel=int(in_funnel.sum()), stopped_because=pour.stopped_because,
         settled_time_s=pour.settled_since, simulated_time_s=pour.simulated_time_s,
         wall_time_s=wall, steps=pour.steps, dt_s=pour.dt, seed=cfg.particles.seed,
-        out_dir=str(out), files=files,
+        n_inserted=pour.n_inserted, out_dir=str(out), files=files,
     )
     notes = list(pour.warnings)
     if pour.n_inserted < pour.n_particles:
