@@ -40,7 +40,7 @@ _SQRT_HALF_PI = math.sqrt(math.pi / 2.0)
 _EXP_M_HALF = math.exp(-0.5)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Profile:
     """A heap's upper contour seen from the side, base at ``y = 0``.
 
@@ -186,7 +186,7 @@ def _moment_guess(x: np.ndarray, y: np.ndarray) -> tuple[float, float, float, fl
     """Initial (y0, A, xc, w) from the profile's moments (σ = w/2 for this peak form)."""
     y0 = float(y.min())
     wts = np.clip(y - y0, 0.0, None)
-    area = float(np.trapezoid(wts, x))
+    area = float(np.sum(0.5 * (wts[1:] + wts[:-1]) * np.diff(x)))   # trapezoid rule
     xc = float(np.sum(wts * x) / np.sum(wts))
     var = float(np.sum(wts * (x - xc) ** 2) / np.sum(wts))
     w = 2.0 * math.sqrt(max(var, 1e-12))
@@ -212,7 +212,7 @@ def _se(pcov: np.ndarray, grad: np.ndarray) -> float:
     return math.sqrt(v) if v >= 0 and math.isfinite(v) else math.nan
 
 
-def gaussian_aor(profile: Profile, *, per_flank: bool = False) -> GaussianAoR:
+def gaussian_aor(profile: Profile, per_flank: bool = False) -> GaussianAoR:
     """Angle of repose by the Gaussian inflection method (Luo et al. 2018).
 
     Fits ``y = y0 + A/(w sqrt(pi/2)) exp(-2 (x - xc)^2 / w^2)`` by nonlinear least

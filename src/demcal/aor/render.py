@@ -23,7 +23,6 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from demcal.aor.fit import Profile
-from demcal.aor.plot import plot_profile_fit
 from demcal.errors import InputError
 
 __all__ = ["heap_profile", "heap_particles", "silhouette_image", "upper_envelope",
@@ -106,9 +105,10 @@ def _project(c_mm: np.ndarray, centre_xy: np.ndarray, azimuth_deg: float) -> np.
     return (c_mm[:, 0] - centre_xy[0]) * math.cos(a) + (c_mm[:, 1] - centre_xy[1]) * math.sin(a)
 
 
-def heap_profile(centers: np.ndarray, radii: np.ndarray, *, pixel_mm: float = 0.5,
+def heap_profile(centers: np.ndarray, radii: np.ndarray, pixel_mm: float = 0.5,
                  azimuths_deg: Sequence[float] = (0, 45, 90, 135),
-                 base_z: float = 0.0, gap: float | None = None) -> Profile:
+                 base_z: float = 0.0, *, gap: float | None = None,
+                 max_z: float | None = None) -> Profile:
     """Side-view profile of a heap of spheres, averaged over azimuths.
 
     Parameters
@@ -120,6 +120,8 @@ def heap_profile(centers: np.ndarray, radii: np.ndarray, *, pixel_mm: float = 0.
         heap's centroid; the profiles are averaged column by column.
     base_z : height of the base plane (m); the profile's ``y = 0``.
     gap : contact tolerance for the heap cluster (m), see :func:`heap_particles`.
+    max_z : ignore spheres whose centre is above this height (m), e.g. material still
+        hanging in the funnel and touching the heap.
 
     Returns
     -------
@@ -132,6 +134,11 @@ def heap_profile(centers: np.ndarray, radii: np.ndarray, *, pixel_mm: float = 0.
     if not az:
         raise InputError("azimuths_deg is empty: give at least one viewing direction")
     c, r = _check_particles(centers, radii)
+    if max_z is not None:
+        low = c[:, 2] <= max_z
+        c, r = c[low], r[low]
+        if c.shape[0] == 0:
+            raise InputError(f"no particles below max_z = {max_z} m")
     keep = heap_particles(c, r, base_z=base_z, gap=gap)
     c_mm, r_mm = c[keep] * 1e3, r[keep] * 1e3
     h_mm = c_mm[:, 2] - base_z * 1e3
@@ -161,8 +168,8 @@ def silhouette_image(centers: np.ndarray, radii: np.ndarray, *, mm_per_px: float
 
     Pixel ``(row, col)`` is the square centred at horizontal position
     ``(col - col0) · mm_per_px`` and height ``(row0 - row + 1/2) · mm_per_px`` above
-    the base (a pixel is set when its centre lies in a disc), so that the column grid matches :func:`heap_profile`'s for the same
-    pixel size. Returns the image and ``{"col0", "row0", "mm_per_px"}``. The
+    the base (a pixel is set when its centre lies in a disc), so that the column grid
+    matches :func:`heap_profile`'s for the same pixel size. Returns the image and ``{"col0", "row0", "mm_per_px"}``. The
     projection axis passes through the centroid of the heap cluster.
     """
     if not (mm_per_px > 0):
@@ -198,3 +205,14 @@ def silhouette_image(centers: np.ndarray, radii: np.ndarray, *, mm_per_px: float
     # Row `row0 - i` covers heights [i, i + 1) px above the base (its centre at i + 1/2),
     # so the base plane is the lower edge of row `row0`; nothing is drawn below it.
     return img, {"col0": col0, "row0": row0, "mm_per_px": float(mm_per_px)}
+
+
+def plot_profile_fit(profile, fit, path, title: str | None = None) -> None:
+    """Write a PNG of the profile, its Gaussian fit, inflection points, tangents and angles.
+
+    See :func:`demcal.aor.plot.plot_profile_fit` (imported on first use: matplotlib is slow
+    to import and most measurements draw nothing).
+    """
+    from demcal.aor.plot import plot_profile_fit as _plot
+
+    _plot(profile, fit, path, title=title)

@@ -146,6 +146,9 @@ class Simulation:
         names = [m.name for m in self.materials]
         if not self.materials:
             raise InputError("no materials given")
+        for m in self.materials:
+            if not isinstance(m, Material):
+                raise InputError(f"material is not a Material: {m!r}")
         if len(set(names)) != len(names):
             dup = next(n for n in names if names.count(n) > 1)
             raise InputError(f"material {dup!r} defined twice")
@@ -428,7 +431,7 @@ class Simulation:
         wa = self._wa
         self._wstart, self._welem, self._whist = build_wall_pairs(
             self._x, self._radius, self._active, wa.kind, wa.params, wa.bounds, self._reach,
-            self._wstart, self._welem, self._whist)
+            self._wstart, self._welem, self._whist, lo, size, dims)
         self._x_ref = self._x.copy()
         self.n_rebuilds += 1
 
@@ -443,7 +446,7 @@ class Simulation:
         gather(self._x, self._v, self._w, self._acc, self._alpha, self._radius, self._mass,
                self._inertia, self._mat, self._fixed, self._active, self._table, self.gravity,
                self._start, self._rev_start, self._rev, self._pf, self._pc, self._pm, self._pa,
-               self._wstart, self._welem, self._whist, wa.kind, wa.params, wa.material,
+               self._wstart, self._welem, self._whist, wa.kind, wa.params, wa.material, wa.wall,
                self._rolling_id, self.rolling_damping, self.dt if not first else 0.0, kick)
 
     def _blowup(self, what: str) -> SimulationError:
