@@ -1,18 +1,19 @@
 """Wall time of the DEM angle-of-repose test (quick and paper presets) and particle-steps/s.
 
-    PYTHONPATH=src python benchmarks/bench_repose.py               # quick + paper (paper is long)
-    PYTHONPATH=src python benchmarks/bench_repose.py --skip-paper  # quick only
-    PYTHONPATH=src python benchmarks/bench_repose.py --paper-t-end 0.2   # a truncated paper run
+    PYTHONPATH=src python benchmarks/bench_repose.py                     # quick + full paper (hours)
+    PYTHONPATH=src python benchmarks/bench_repose.py --skip-paper        # quick only
+    PYTHONPATH=src python benchmarks/bench_repose.py --paper-t-end 0.3   # quick + a truncated paper run
 
-Particle-steps/s = Σ over steps of the particles still in the run / engine wall time
-(estimated as steps × (start count + end count) / 2). Writes the ``bench_repose.py`` section of
-benchmarks/RESULTS.md. The first run includes numba compilation (reported separately:
-the quick preset is run twice and the second, warm, run is the figure).
+Particle-steps/s = Σ over steps of the spheres in the run (the factory adds them over
+time) / the run's wall time. The quick preset runs twice: the first run includes numba
+compilation (or loading its cache), the second is the figure. Writes the
+``bench_repose.py`` section of benchmarks/RESULTS.md.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import platform
 import re
@@ -33,14 +34,13 @@ def one(preset: str, sets: list[str], label: str) -> dict:
         t0 = time.perf_counter()
         res = run_repose(cfg, d)
         wall = time.perf_counter() - t0
-    n_mean = (res.n_particles + res.n_heap + res.n_in_funnel) / 2
-
-    rec = dict(label=label, n=res.n_particles, steps=res.steps, sim_t=res.simulated_time_s,
-               stopped=res.stopped_because, wall=wall, aor=res.angle_deg, r2=res.r_squared,
-               pss=res.steps * n_mean / wall if wall > 0 else float("nan"))
-    print(f"{label}: {rec['n']} particles, {rec['steps']} steps, {rec['sim_t']:.3f} s simulated "
-          f"({rec['stopped']}), wall {wall:.1f} s, {rec['pss']:.3g} particle-steps/s, "
-          f"AoR {rec['aor']:.2f}° (R² {rec['r2']:.3f})", flush=True)
+        ps = json.loads((Path(d) / "result.json").read_text())["particle_steps"]
+    rec = dict(label=label, n=res.n_particles, inserted=res.n_inserted, steps=res.steps,
+               sim_t=res.simulated_time_s, stopped=res.stopped_because, wall=wall,
+               aor=res.angle_deg, r2=res.r_squared, ps=ps, pss=ps / wall if wall > 0 else float("nan"))
+    print(f"{label}: {rec['n']} particles ({rec['inserted']} inserted), {rec['steps']} steps, "
+          f"{rec['sim_t']:.3f} s simulated ({rec['stopped']}), wall {wall:.1f} s, "
+          f"{rec['pss']:.3g} particle-steps/s, AoR {rec['aor']:.2f}° (R² {rec['r2']:.3f})", flush=True)
     return rec
 
 
@@ -58,7 +58,7 @@ def write_section(rows: list[dict], notes: list[str]) -> None:
     text = RESULTS.read_text() if RESULTS.exists() else "# Benchmark results\n\n"
     pat = re.compile(rf"^## {re.escape(SECTION)}\n.*?(?=^## |\Z)", re.S | re.M)
     block = "\n".join(lines) + "\n"
-    text = pat.sub(block, text) if pat.search(text) else text.rstrip("\n") + "\n\n" + block
+    text = pat.sub(lambda _: block, text) if pat.search(text) else text.rstrip("\n") + "\n\n" + block
     RESULTS.write_text(text)
 
 
@@ -66,25 +66,30 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--skip-paper", action="store_true", help="run the quick preset only")
     ap.add_argument("--paper-t-end", type=float, default=None,
-                    help="stop the paper run at this simulated time (s) instead of settled/3 s")
+                    help="stop the paper run at this simulated time (s) and extrapolate")
     ap.add_argument("--no-write", action="store_true", help="print only, leave RESULTS.md alone")
     args = ap.parse_args()
     no_output = ["run.output_every=1000.0"]  # time the physics, not the VTU writer
     rows, notes = [], []
-    cold = one("quick", no_output, "quick (cold: includes numba compilation)")
-    rows.append(cold)
+    rows.append(one("quick", no_output, "quick (first run: numba compile or cache load)"))
     rows.append(one("quick", no_output, "quick"))
-    if not args.skip_paper:
-        sets = list(no_output)
-        label = "paper"
+    if args.skip_paper:
+        notes.append("paper preset skipped (--skip-paper)")
+    else:
+        sets, label = list(no_output), "paper"
         if args.paper_t_end is not None:
             sets.append(f"run.t_end={args.paper_t_end}")
             label = f"paper (truncated at t = {args.paper_t_end} s)"
-        rows.append(one("paper", sets, label))
-    else:
-        notes.append("paper preset skipped (--skip-paper)")
-    notes.append("trajectory output off (output_every = 1000 s); the wall time includes building the "
-                 "scene and measuring the heap")
+        r = one("paper", sets, label)
+        rows.append(r)
+        if args.paper_t_end is not None:
+            steps_full = r["steps"] / r["sim_t"] * 3.0
+            est = 60000 * 0.7 * steps_full / r["pss"]
+            notes.append(f"paper run truncated at {args.paper_t_end} s ({r['inserted']} of 60 000 spheres in); "
+                         f"a full 3 s run with ~70 % of 60 000 spheres in the run on average at this rate: "
+                         f"~{est / 3600:.1f} h (extrapolated; the rate grows with the particle count)")
+    notes.append("trajectory output off (output_every = 1000 s); wall times include building the scene and "
+                 "measuring the heap; provisional figures on a shared 2-core machine")
     if not args.no_write:
         write_section(rows, notes)
         print(f"wrote the {SECTION} section of {RESULTS}")

@@ -292,6 +292,7 @@ def simulate_pour(cfg: ReposeConfig, out_dir=None, progress: bool = False) -> Po
     crit = SettledCriterion(rc.settled_kinetic_energy, rc.settled_hold_time)
     writer = TrajectoryWriter(out_dir, radii) if out_steps else None
     bar = _PourProgress(rc.t_end) if progress else None
+    bar_steps = step_of(0.01)  # the bar moves every 10 ms of simulated time
 
     step = 0
     n_removed = 0
@@ -347,6 +348,8 @@ def simulate_pour(cfg: ReposeConfig, out_dir=None, progress: bool = False) -> Po
                 nxt = min(nxt, (step // feed_steps + 1) * feed_steps)
             if out_steps:
                 nxt = min(nxt, (step // out_steps + 1) * out_steps)
+            if bar is not None:
+                nxt = min(nxt, (step // bar_steps + 1) * bar_steps)
             may_settle = not (~placed).any()
             crit.offset = base * dt
             n_before = sim.n_particles
@@ -354,7 +357,7 @@ def simulate_pour(cfg: ReposeConfig, out_dir=None, progress: bool = False) -> Po
                          check_every=rc.check_every)
             engine_wall += rr.wall_time_s
             particle_steps += rr.steps * (n_before + sim.n_particles) // 2
-            step = base + sim.step_count
+            step = base + int(round(sim.time / dt))
             sync()
             if writer is not None and (rr.stopped_because == "stop_when" or step % out_steps == 0
                                        or step >= end_step):
@@ -574,6 +577,7 @@ def run_repose(config: ReposeConfig, out_dir, progress: bool = False) -> ReposeR
         "n_removed": res.n_removed,
         "n_in_funnel": res.n_in_funnel,
         "n_inserted": pour.n_inserted,
+        "jammed": bool(res.n_in_funnel > 0 and res.stopped_because == "settled"),
         "steps": res.steps,
         "dt_s": res.dt_s,
         "particle_steps": pour.particle_steps,
