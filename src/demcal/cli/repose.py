@@ -27,17 +27,17 @@ def repose(
     from rich.console import Console
     from rich.table import Table
 
-    def f(x, fmt):
-        return "n/a" if x is None or x != x else format(x, fmt)
+    def f(x, fmt, unit=""):
+        return "n/a" if x is None or x != x else format(x, fmt) + unit
 
     table = Table(title=f"angle of repose — {out}")
     table.add_column("quantity")
     table.add_column("value", justify="right")
     rows = [
-        ("AoR (Gaussian, mean of flanks)", f(res.angle_deg, ".2f") + "°"),
-        ("left / right flank", f"{f(res.left_deg, '.2f')}° / {f(res.right_deg, '.2f')}°"),
+        ("AoR (Gaussian, mean of flanks)", f(res.angle_deg, ".2f", "°")),
+        ("left / right flank", f"{f(res.left_deg, '.2f', '°')} / {f(res.right_deg, '.2f', '°')}"),
         ("fit R²", f(res.r_squared, ".4f")),
-        ("AoR (height/diameter)", f(res.height_diameter_deg, ".2f") + "°"),
+        ("AoR (height/diameter)", f(res.height_diameter_deg, ".2f", "°")),
         ("particles: start / heap / fell off / in funnel",
          f"{res.n_particles} / {res.n_heap} / {res.n_removed} / {res.n_in_funnel}"),
         ("stopped because", res.stopped_because
@@ -47,7 +47,10 @@ def repose(
     ]
     for k, v in rows:
         table.add_row(k, v)
-    Console().print(table)
+    console = Console()
+    console.print(table)
+    for note in res.notes:
+        console.print(f"[yellow]note:[/yellow] {note}")
 
 
 def register(app: typer.Typer) -> None:

@@ -55,6 +55,7 @@ class ReposeResult:
     dt_s: float
     seed: int
     n_inserted: int = 0              # got into the funnel (factory; = n_particles normally)
+    notes: list[str] = field(default_factory=list)  # jams, failed fits, engine warnings
     out_dir: str | None = None
     files: dict[str, str] = field(default_factory=dict)
 
@@ -562,6 +563,7 @@ def run_repose(config: ReposeConfig, out_dir, progress: bool = False) -> ReposeR
         notes.append(f"{res.n_in_funnel} particles still in the funnel (outlet jammed or t_end too short)")
     if m.error:
         notes.append(m.error)
+    res.notes = notes
     record = {
         "aor": res.aor_dict(),
         "n_particles": res.n_particles,
