@@ -54,6 +54,7 @@ def test_quick_settles_with_a_good_fit(quick_run):
     rec = json.loads((out / "result.json").read_text())
     assert rec["n_inserted"] == res.n_particles
     assert res.n_heap + res.n_removed >= 0.99 * res.n_particles
+    assert res.n_removed > 0  # spheres that fall past the rim leave the run and are counted
     assert math.isfinite(res.angle_deg) and 15.0 < res.angle_deg < 60.0
     assert res.r_squared > 0.95
     assert math.isfinite(res.height_diameter_deg)

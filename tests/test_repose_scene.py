@@ -63,3 +63,30 @@ def test_settled_criterion_needs_the_hold_time():
         out.append(crit(s))
     assert out == [False] * 7 + [True]
     assert crit.settled_since == pytest.approx(0.25)
+
+
+def test_factory_inserts_at_the_feed_rate():
+    from demcal.scenes.repose import simulate_pour
+
+    # 4000 /s in batches every 10 ms = 40 per batch, at t = 0, 10, 20, 30, 40 ms: 200 by 50 ms
+    cfg = build_config(preset="quick", sets=["particles.count=300", "run.t_end=0.05", "run.output_every=1000"])
+    pour = simulate_pour(cfg)
+    assert pour.n_inserted == 200
+    assert pour.engine_runs == 5
+    assert pour.stopped_because == "t_end"
+    assert abs(pour.simulated_time_s - 0.05) < pour.dt
+    # inserted at rest in the upper half of the funnel, then falling freely: nothing below
+    # the outlet yet (the first batch has fallen at most g t²/2 = 12 mm)
+    assert pour.position.shape == (200, 3)
+    assert np.all(pour.position[:, 2] > cfg.funnel.outlet_height)
+
+
+def test_packed_fill_pours():
+    from demcal.scenes.repose import simulate_pour
+
+    cfg = build_config(preset="quick", sets=["particles.count=150", "particles.fill=packed",
+                                             "particle_particle.surface_energy=0", "run.t_end=0.12",
+                                             "run.output_every=1000"])
+    pour = simulate_pour(cfg)
+    assert pour.n_inserted == 150 and pour.engine_runs == 1
+    assert np.any(pour.position[:, 2] < cfg.funnel.outlet_height)  # some have left the funnel
