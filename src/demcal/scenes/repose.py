@@ -2,8 +2,9 @@
 
 The study's instrument, simplified as it did: a steel cone-frustum funnel whose outlet is
 ``funnel.outlet_height`` above the upper face of a steel disc (z = 0, centred on the funnel
-axis). Spheres start in a loose packing inside the funnel (:mod:`demcal.scenes.packing`),
-pour out, and pile on the disc; the simulation box ends 20 mm below the disc and a little
+axis). Spheres are fed into the upper part of the funnel at a rate (a particle factory,
+default) or start in a loose packing inside it (:mod:`demcal.scenes.packing`); they
+pour out and pile on the disc; the simulation box ends 20 mm below the disc and a little
 beyond the disc and funnel sideways, so spheres that fall off the disc leave the run and are
 counted. The run stops at ``run.t_end`` or once the heap has settled — the mean kinetic
 energy per particle below ``run.settled_kinetic_energy`` for ``run.settled_hold_time`` —
@@ -257,9 +258,9 @@ def simulate_pour(cfg: ReposeConfig, out_dir=None, progress: bool = False) -> Po
 
     The factory is made of engine restarts: every ``feed_interval`` the state of the spheres
     (positions, velocities, spins) goes into a new :class:`Simulation` with the next batch
-    added at free places of the feed zone. A restart forgets the tangential-spring history of
-    the contacts, which rebuilds within a few steps (its stored displacement is a few µm at
-    these loads), and keeps everything else; the time step is the same throughout. Frames of
+    added at free places of the feed zone. A restart forgets the contacts' spring histories
+    (tangential; type-C rolling), which rebuild within a few steps (the stored tangential
+    displacement is a few µm at these loads), and keeps everything else; the time step is the same throughout. Frames of
     all spheres (NaN before insertion and after removal) go to ``out_dir`` every
     ``run.output_every`` s.
     """
