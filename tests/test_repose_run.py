@@ -19,9 +19,9 @@ pytestmark = pytest.mark.slow
 
 BASE = ["particles.seed=1"]
 # Each pair lowers one particle-particle coefficient of the base (μs 0.6, μr 0.1,
-# γ 0.05 J/m²), all else equal and the same seed. The quick heap's AoR is saturated in μs
-# above ~0.2 (measured 52°, 47°, 46° at μs = 0.2, 0.6, 1.0: within the seed-to-seed
-# spread), so the friction pair goes down to μs = 0.05, where spheres slide off.
+# γ 0.05 J/m²), all else equal and the same seed. Above μs ≈ 0.2 the quick heap's AoR does
+# not rise with μs (measured 50.8°, 45.9°, 45.2° at μs = 0.2, 0.6, 1.0), so the friction
+# pair goes down to μs = 0.05, where the spheres slide off into a flat heap.
 LOWERED = {
     "static_friction": "particle_particle.static_friction=0.05",
     "rolling_friction": "particle_particle.rolling_friction=0.02",
@@ -88,17 +88,13 @@ def test_same_seed_identical(quick_run):
                                   np.load(out_b / "final_state.npz")["position"])
 
 
-def test_other_seed_moves_it_little(quick_run):
-    # The issue asks for < 2°; the quick preset does not meet that. Measured, seeds 1-4:
-    # 51.0°, 49.7°, 46.8°, 46.6° (sd 2.2°; an engine revision earlier, seeds 1-6: 49.9°,
-    # 47.5°, 47.1°, 49.4°, 47.6°, 47.6°). A 1000-sphere heap is built by a few avalanches, so
-    # the spread is physical, not the estimator's (8 or 18 azimuths and 0.25 mm pixels move
-    # the angles by < 0.3°). The bound tested is the one the measured spread supports: 5°.
+def test_other_seed_within_2_degrees(quick_run):
+    # measured, seeds 1-6: 45.9°, 45.3°, 46.6°, 46.0°, 46.7°, 46.5° (sd 0.55°, widest pair 1.5°)
     a, _ = quick_run("base")
     b, _ = quick_run("seed2", ["particles.seed=2"])
     assert b.r_squared > 0.95
     assert b.angle_deg != a.angle_deg  # the seed does change the packing
-    assert abs(b.angle_deg - a.angle_deg) < 5.0
+    assert abs(b.angle_deg - a.angle_deg) < 2.0
 
 
 @pytest.mark.parametrize("factor", list(LOWERED))

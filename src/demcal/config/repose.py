@@ -217,10 +217,11 @@ PRESETS: dict[str, dict] = {
     # The study's scale: the heap covers the 150 mm disc (60 000 spheres of 1 mm fed at
     # 30 000 /s through a 40 mm outlet).
     "paper": {"particles": {"feed_rate": 30000.0}},
-    # Small and fast, same physics: a 40 mm disc, 1000 spheres fed at 4000 /s through a 14 mm
-    # outlet 40 mm above the disc; G at the bottom of the range gives the largest Rayleigh step.
+    # Small and fast, same physics: a 40 mm disc, 1000 spheres fed at 4000 /s through a 20 mm
+    # outlet 40 mm above the disc (a 14 mm outlet jams from γ = 0.1 J/m² on); G at the bottom
+    # of the range gives the largest Rayleigh step.
     "quick": {
-        "funnel": {"top_diameter": 0.044, "outlet_diameter": 0.014, "height": 0.03, "outlet_height": 0.04},
+        "funnel": {"top_diameter": 0.044, "outlet_diameter": 0.02, "height": 0.03, "outlet_height": 0.04},
         "disc": {"diameter": 0.04},
         "particles": {"count": 1000, "feed_rate": 4000.0},
         "run": {"t_end": 3.0, "output_every": 0.1, "settled_hold_time": 0.05},
