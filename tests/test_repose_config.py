@@ -126,3 +126,12 @@ def test_cli_missing_file(tmp_path):
 def test_cli_help():
     res = _cli("--help")
     assert res.returncode == 0 and "--preset" in res.stdout and "--set" in res.stdout
+
+
+def test_relative_stl_path_is_relative_to_the_file(tmp_path):
+    (tmp_path / "sub").mkdir()
+    cfg_file = tmp_path / "sub" / "c.toml"
+    cfg_file.write_text('preset = "quick"\n[disc]\ndiameter = 0.04\nstl = "disc.stl"\n')
+    cfg = load_repose_config(cfg_file)
+    assert cfg.disc.stl == str((tmp_path / "sub" / "disc.stl").resolve())
+    assert cfg.funnel.stl is None

@@ -317,9 +317,19 @@ def load_repose_config(
     preset: str | None = None,
     sets: list[str] | tuple[str, ...] = (),
 ) -> ReposeConfig:
-    """Read a repose TOML file (or none: defaults) with a preset and overrides."""
+    """Read a repose TOML file (or none: defaults) with a preset and overrides.
+
+    Relative STL paths (``funnel.stl``, ``disc.stl``) are taken relative to the file's folder.
+    """
     data = read_toml(path) if path is not None else {}
-    return build_config(data, preset=preset, sets=sets, source=str(path) if path else "config")
+    cfg = build_config(data, preset=preset, sets=sets, source=str(path) if path else "config")
+    if path is not None:
+        here = Path(path).resolve().parent
+        for table in ("funnel", "disc"):
+            part = getattr(cfg, table)
+            if part.stl and not Path(part.stl).is_absolute():
+                cfg = cfg.model_copy(update={table: part.model_copy(update={"stl": str(here / part.stl)})})
+    return cfg
 
 
 def rayleigh_step_estimate(cfg: ReposeConfig) -> float:
