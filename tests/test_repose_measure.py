@@ -63,3 +63,14 @@ def test_side_view_png(tmp_path, cones):
 
     img = iio.imread(tmp_path / "side.png")
     assert img.ndim == 3 and img.shape[0] > 200 and img.shape[1] > 400
+
+
+def test_per_flank_on_a_lopsided_heap():
+    # a cone of 30° cut to 45° on its right side (x > 0): separate flank fits tell them apart
+    c, r = cone_heap(30)
+    h = 0.03 * math.tan(math.radians(30))
+    right = c[:, 0] > 0
+    keep = ~right | (c[:, 2] <= h - c[:, 0] * math.tan(math.radians(45)))
+    m = measure_heap(c[keep], r[keep], azimuths_deg=(0.0,), per_flank=True)
+    assert m.fit.right_deg > m.fit.left_deg + 5
+    assert m.fit.angle_deg == pytest.approx((m.fit.left_deg + m.fit.right_deg) / 2)

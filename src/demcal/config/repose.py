@@ -156,6 +156,7 @@ class MeasurementConfig(StrictModel):
 
     pixel_mm: float = Field(default=0.5, gt=0)
     azimuths_deg: list[float] = Field(default_factory=lambda: [0.0, 45.0, 90.0, 135.0], min_length=1)
+    per_flank: bool = False  # fit each flank separately (left and right angles then differ)
 
 
 def _default_material() -> MaterialConfig:

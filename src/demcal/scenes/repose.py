@@ -407,7 +407,7 @@ class HeapMeasurement:
 
 
 def measure_heap(centres: np.ndarray, radii: np.ndarray, *, pixel_mm: float = 0.5,
-                 azimuths_deg=(0.0, 45.0, 90.0, 135.0)) -> HeapMeasurement:
+                 azimuths_deg=(0.0, 45.0, 90.0, 135.0), per_flank: bool = False) -> HeapMeasurement:
     """AoR of a heap of spheres on the plane z = 0 (centres, radii in m): the Gaussian
     inflection fit of the side-view profile and height/diameter. A heap the estimator cannot
     fit gives ``fit = None`` and the reason in ``error``."""
@@ -417,7 +417,7 @@ def measure_heap(centres: np.ndarray, radii: np.ndarray, *, pixel_mm: float = 0.
         return HeapMeasurement(None, None, math.nan, "no particles on the disc")
     profile = heap_profile(centres, radii, pixel_mm=pixel_mm, azimuths_deg=tuple(azimuths_deg), base_z=0.0)
     try:
-        fit = gaussian_aor(profile)
+        fit = gaussian_aor(profile, per_flank=per_flank)
         error = None
     except (InputError, RuntimeError, ValueError) as exc:
         fit, error = None, f"Gaussian fit failed: {exc}"
@@ -527,7 +527,7 @@ def run_repose(config: ReposeConfig, out_dir, progress: bool = False) -> ReposeR
     centres, radii = pour.position, pour.radius
     on_disc, in_funnel = heap_selection(cfg, centres, radii)
     m = measure_heap(centres[on_disc], radii[on_disc], pixel_mm=cfg.measurement.pixel_mm,
-                     azimuths_deg=cfg.measurement.azimuths_deg)
+                     azimuths_deg=cfg.measurement.azimuths_deg, per_flank=cfg.measurement.per_flank)
     np.savez_compressed(out / "final_state.npz", position=centres, radius=radii, on_disc=on_disc,
                         time=pour.simulated_time_s)
     files = {"final_state": "final_state.npz", "heap_side_png": "heap_side.png"}
