@@ -165,8 +165,11 @@ def _short_error(exc: BaseException) -> str:
 
 def _advance(bar, task, summary: dict | None, n: int) -> None:
     if summary is not None:
-        a = summary.get("aor", {}).get("angle_deg")
-        info = f"last AoR {a:.1f}°" if isinstance(a, (int, float)) else "last: no Gaussian fit"
+        a = (summary.get("aor") or {}).get("angle_deg")
+        hd = summary.get("height_diameter_deg")
+        ga = f"{a:.1f}°" if isinstance(a, (int, float)) else "no fit"
+        hds = f"{hd:.1f}°" if isinstance(hd, (int, float)) else "n/a"
+        info = f"last: Gaussian {ga}, H/D {hds}"
     else:
         info = "last run failed"
     bar.update(task, advance=n, info=info)

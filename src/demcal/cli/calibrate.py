@@ -1,7 +1,62 @@
-"""CLI verbs of this area (`demcal calibrate ...`); filled in by the area's issue."""
+"""``demcal calibrate CAMPAIGN.toml --out DIR``: the whole calibration campaign (docs/calibrate.md)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
 
 import typer
 
 
+def calibrate(
+    campaign: Path = typer.Argument(..., help="Campaign file (TOML); see examples/campaign_demo.toml."),
+    out: Path = typer.Option(..., "--out", help="Campaign folder: run store, runs, report (resumes if it exists)."),
+    scheduler: str | None = typer.Option(None, "--scheduler",
+                                         help="Dask scheduler address (tcp://host:8786); default: local processes."),
+    json_out: bool = typer.Option(False, "--json", help="Print calibration.json on stdout."),
+) -> None:
+    """Run (or resume) a calibration campaign: target AoR → screening → Box-Behnken →
+    response surface → optimizer → verification runs → report."""
+    from demcal.calibrate.campaign import run_campaign
+
+    res = run_campaign(campaign, out, scheduler=scheduler, progress=True)
+    if json_out:
+        from demcal.calibrate.store import _clean_json
+
+        typer.echo(json.dumps(_clean_json(res.calibration), indent=2))
+        return
+    from rich.console import Console
+    from rich.table import Table
+
+    console = Console()
+    t = res.target
+    console.print(f"target AoR [bold]{t['angle_deg']:.2f}°[/bold] ({t['source']})")
+    if res.screening_result is not None:
+        console.print("significant (screening): " + (", ".join(res.screening_result.significant) or "none"))
+    if res.rsm_result is not None:
+        console.print(f"response surface on {', '.join(res.rsm_factors)}: R² {res.rsm_result.r_squared:.3f}")
+    if res.solutions:
+        table = Table(title="calibrated parameter sets")
+        table.add_column("#", justify="right")
+        for n in res.solutions[0]["varied"]:
+            table.add_column(n, justify="right")
+        for c in ("predicted", "verified", "error"):
+            table.add_column(c, justify="right")
+
+        def f(x):
+            return "n/a" if x is None else f"{x:.2f}°"
+
+        for s in res.solutions:
+            table.add_row(str(s["rank"]), *[f"{s['factors'][n]:.4g}" for n in s["varied"]],
+                          f(s["predicted_deg"]), f(s["verified_deg"]), f(s["error_deg"]))
+        console.print(table)
+    b = res.runs
+    console.print(f"runs: {b['ran']} run now, {b['reused']} reused, {b['failed']} failed; "
+                  f"report: {out / 'report.html'}")
+    for note in res.notes:
+        console.print(f"[yellow]note:[/yellow] {note}")
+
+
 def register(app: typer.Typer) -> None:
-    """Add this area's verbs to the root app (none yet)."""
+    """Add ``demcal calibrate`` to the root app."""
+    app.command("calibrate")(calibrate)

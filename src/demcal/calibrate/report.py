@@ -1,0 +1,204 @@
+"""The campaign report: ``report.html`` with PNG figures, CSVs of every table.
+
+Files (in the campaign folder): ``report.html``; ``pareto.png``, ``main_effects.png``
+(screening), ``contours.png``, ``residuals.png``, ``predicted_vs_measured.png`` (response
+surface and verification); ``screening_design.csv``, ``screening_effects.csv``,
+``rsm_design.csv``, ``rsm_coefficients.csv``, ``anova.csv``, ``solutions.csv``,
+``verification.csv``, ``runs.csv`` (every run in the store). ``calibration.json`` is written
+by the pipeline.
+"""
+
+from __future__ import annotations
+
+import html
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from matplotlib.figure import Figure
+
+from demcal.calibrate.store import RunStore
+
+RESPONSE = "aor_deg"
+
+
+def _fmt(v, digits: int = 4) -> str:
+    if v is None:
+        return "–"
+    if isinstance(v, float):
+        if not math.isfinite(v):
+            return "–"
+        return f"{v:.{digits}g}"
+    return html.escape(str(v))
+
+
+def _table_html(df: pd.DataFrame, digits: int = 4) -> str:
+    head = "".join(f"<th>{html.escape(str(c))}</th>" for c in df.columns)
+    rows = "".join("<tr>" + "".join(f"<td>{_fmt(v, digits)}</td>" for v in r) + "</tr>"
+                   for r in df.itertuples(index=False))
+    return f"<table><thead><tr>{head}</tr></thead><tbody>{rows}</tbody></table>"
+
+
+def predicted_vs_measured_plot(res, path: Path) -> Path:
+    """DEM AoR of the Box-Behnken runs and of the verification runs against the model."""
+    fig = Figure(figsize=(5.5, 5), layout="constrained")
+    ax = fig.add_subplot()
+    model = res.rsm_result.model
+    t = res.rsm.table
+    ok = t[np.isfinite(t[RESPONSE].to_numpy(dtype=float))]
+    pred = model.predict(ok[res.rsm_factors])
+    ax.plot(ok[RESPONSE], pred, "o", label="Box-Behnken runs")
+    vals = list(ok[RESPONSE]) + list(pred)
+    if res.verification is not None:
+        v = res.verification
+        vok = v[np.isfinite(v[RESPONSE].to_numpy(dtype=float))]
+        ax.plot(vok[RESPONSE], vok["predicted_deg"], "s", color="tab:red", label="verification runs")
+        vals += list(vok[RESPONSE]) + list(vok["predicted_deg"])
+    tgt = res.target["angle_deg"]
+    vals.append(tgt)
+    lo, hi = min(vals) - 1, max(vals) + 1
+    ax.plot([lo, hi], [lo, hi], "k--", lw=1, label="y = x")
+    ax.axvline(tgt, color="gray", ls=":", lw=1)
+    ax.axhline(tgt, color="gray", ls=":", lw=1, label=f"target {tgt:.2f}°")
+    ax.set_xlim(lo, hi)
+    ax.set_ylim(lo, hi)
+    ax.set_xlabel("DEM (measured on the simulated heap), °")
+    ax.set_ylabel("response surface (predicted), °")
+    ax.legend(fontsize=8)
+    ax.set_title("Predicted vs measured AoR")
+    fig.savefig(path, dpi=110)
+    return path
+
+
+def runs_table(store_path: Path) -> pd.DataFrame:
+    """Every run in the store: key, stage, status, parameters, AoR, timings."""
+    with RunStore(store_path) as store:
+        recs = store.records()
+    rows = []
+    for r in recs:
+        res = r.result or {}
+        rows.append({"key": r.key[:16], "stage": r.stage, "status": r.status, **r.parameters,
+                     "angle_deg": (res.get("aor") or {}).get("angle_deg"),
+                     "height_diameter_deg": res.get("height_diameter_deg"),
+                     "stopped_because": res.get("stopped_because"),
+                     "wall_time_s": r.wall_time_s, "attempts": r.attempts, "error": r.error})
+    return pd.DataFrame(rows)
+
+
+def write_report(res) -> Path:
+    """Write the CSVs, PNGs and ``report.html`` of a :class:`CampaignResult`; returns the HTML path."""
+    from demcal.doe import write_csv
+    from demcal.doe.plots import contour_plots, main_effects_plot, pareto_chart, residual_plots
+
+    out: Path = res.out_dir
+    cfg = res.config
+    sections: list[str] = []
+    figs: list[tuple[str, str]] = []
+
+    t = res.target
+    tgt = f"{t['angle_deg']:.2f}°" + (f" ± {t['sd_deg']:.2f}° (sd)" if t.get("sd_deg") else "")
+    src = {"given": "given in the campaign file", "photos": f"mean of {len(t.get('photos', []))} photos",
+           "moisture": f"predicted at moisture {t.get('moisture')} ({t.get('model')} fit)"}[t["source"]]
+    sections.append(f"<h2>Target</h2><p>AoR {tgt}, {html.escape(src)}. Response: "
+                    f"<code>{html.escape(cfg.response)}</code> of the simulated heap.</p>")
+    if t["source"] == "photos":
+        sections.append(_table_html(pd.DataFrame(t["photos"])))
+
+    if res.screening is not None:
+        write_csv(res.screening.table, out / "screening_design.csv")
+        s = res.screening_result
+        eff = pd.DataFrame({"factor": s.ranking, "effect": [s.effects[n] for n in s.ranking],
+                            "t": [s.t_values[n] for n in s.ranking],
+                            "p": [s.p_values[n] for n in s.ranking],
+                            "contribution_percent": [s.contributions.get(n) for n in s.ranking],
+                            "significant": [n in s.significant for n in s.ranking]})
+        eff.to_csv(out / "screening_effects.csv", index=False)
+        pareto_chart(s, out / "pareto.png")
+        ok = res.screening.table[np.isfinite(res.screening.table[RESPONSE].to_numpy(dtype=float))]
+        main_effects_plot(ok, RESPONSE, res.factors, out / "main_effects.png")
+        figs += [("pareto.png", "Pareto chart (screening)"), ("main_effects.png", "Main effects")]
+        sections.append(
+            f"<h2>Screening (Plackett-Burman, {len(res.screening.table)} runs)</h2>"
+            f"<p>Method {html.escape(s.method)}, α = {s.alpha:g}; significant: "
+            f"<b>{html.escape(', '.join(s.significant) or 'none')}</b>.</p>"
+            + _table_html(eff) + '<p><img src="pareto.png"> <img src="main_effects.png"></p>'
+            + "<details><summary>design and results</summary>" + _table_html(res.screening.table) + "</details>")
+
+    if res.rsm_result is not None:
+        r = res.rsm_result
+        write_csv(res.rsm.table, out / "rsm_design.csv")
+        r.anova.to_csv(out / "anova.csv", index=False)
+        coef = pd.DataFrame({"term": list(r.model.coefficients), "actual": list(r.model.coefficients.values()),
+                             "coded": [r.model.coded_coefficients.get(k) for k in r.model.coefficients]})
+        coef.to_csv(out / "rsm_coefficients.csv", index=False)
+        r.model.save(out / "aor_model.json")
+        ok = res.rsm.table[np.isfinite(res.rsm.table[RESPONSE].to_numpy(dtype=float))]
+        contour_plots(r.model, out / "contours.png", points=ok)
+        residual_plots(r, out / "residuals.png")
+        predicted_vs_measured_plot(res, out / "predicted_vs_measured.png")
+        figs += [("contours.png", "Response-surface contours"), ("residuals.png", "Residuals"),
+                 ("predicted_vs_measured.png", "Predicted vs measured")]
+        lof = (f"{r.lack_of_fit_p:.3g}" if r.lack_of_fit_p is not None else html.escape(r.lack_of_fit_note))
+        sections.append(
+            f"<h2>Response surface (Box-Behnken on {html.escape(', '.join(res.rsm_factors))}, "
+            f"{len(res.rsm.table)} runs)</h2>"
+            f"<p>R² = {_fmt(r.r_squared)}, adjusted R² = {_fmt(r.adj_r_squared)}, predicted R² = "
+            f"{_fmt(r.pred_r_squared)}; lack of fit p: {lof}.</p>"
+            f"<p><code>{html.escape(r.model.equation())}</code></p>"
+            + _table_html(r.anova) + '<p><img src="contours.png"></p>'
+            + '<p><img src="predicted_vs_measured.png"> <img src="residuals.png" width="520"></p>'
+            + "<details><summary>design and results</summary>" + _table_html(res.rsm.table) + "</details>")
+
+    if res.solutions:
+        rows = []
+        for s in res.solutions:
+            rows.append({"rank": s["rank"], **{n: s["factors"][n] for n in s["varied"]},
+                         "desirability": s["desirability"], "predicted_deg": s["predicted_deg"],
+                         "verified_deg": s["verified_deg"], "verified_sd_deg": s["verified_sd_deg"],
+                         "error_deg": s["error_deg"]})
+        sol = pd.DataFrame(rows)
+        sol.to_csv(out / "solutions.csv", index=False)
+        held = {k: v for k, v in res.solutions[0]["factors"].items() if k not in res.solutions[0]["varied"]}
+        held_txt = (", ".join(f"{k} = {v:g}" for k, v in held.items()) or "none")
+        sections.append("<h2>Calibrated parameter sets and verification</h2>"
+                        f"<p>Target {t['angle_deg']:.2f}°. Factors not in the response surface are held at "
+                        f"their centre: {html.escape(held_txt)}. One AoR cannot pin down several "
+                        "parameters: the solutions below are distinct points of the set the model maps "
+                        "to the target.</p>" + _table_html(sol))
+        if res.verification is not None:
+            write_csv(res.verification, out / "verification.csv")
+            sections.append("<details><summary>verification runs</summary>"
+                            + _table_html(res.verification) + "</details>")
+
+    runs = runs_table(out / "runs.sqlite")
+    runs.to_csv(out / "runs.csv", index=False)
+    b = res.runs
+    sections.append(f"<h2>Runs</h2><p>{b.get('in_store', 0)} finished runs in the store "
+                    f"(<code>runs.sqlite</code>); this call ran {b.get('ran', 0)}, reused {b.get('reused', 0)}, "
+                    f"{b.get('failed', 0)} failed. All runs: <code>runs.csv</code>; each run's files: "
+                    "<code>runs/&lt;key&gt;/</code>.</p>")
+    if res.notes:
+        sections.append("<h2>Notes</h2><ul>" + "".join(f"<li>{html.escape(n)}</li>" for n in res.notes)
+                        + "</ul>")
+    page = f"""<!doctype html>
+<html><head><meta charset="utf-8"><title>demcal calibration: {html.escape(cfg.name)}</title>
+<style>
+body {{ font-family: sans-serif; max-width: 1100px; margin: 2em auto; color: #222; }}
+table {{ border-collapse: collapse; font-size: 12px; margin: 0.5em 0; }}
+td, th {{ border: 1px solid #ccc; padding: 2px 6px; text-align: right; }}
+th {{ background: #f0f0f0; }}
+img {{ max-width: 100%; vertical-align: top; }}
+code {{ font-size: 12px; }}
+</style></head><body>
+<h1>Calibration campaign: {html.escape(cfg.name)}</h1>
+{''.join(sections)}
+<p><small>calibration.json holds the final parameter sets; generated by demcal
+{html.escape(str(res.calibration.get('code_version', '')))}.</small></p>
+</body></html>
+"""
+    path = out / "report.html"
+    path.write_text(page)
+    (out / "figures.json").write_text(json.dumps([f for f, _ in figs]) + "\n")
+    return path
