@@ -84,12 +84,13 @@ def _default_workers() -> int:
 def run_batch(specs: Sequence[RunSpec], store: RunStore, runs_dir: str | Path, *,
               code_version: str, workers: int | None = None, scheduler: str | None = None,
               progress: bool = True, description: str = "DEM runs",
-              console=None, on_result: Callable[[int, dict | None, str | None], None] | None = None
+              console=None, connect_timeout: float = 10.0, on_result: Callable[[int, dict | None, str | None], None] | None = None
               ) -> BatchOutcome:
     """Run every spec not already done in ``store``; return all results in spec order.
 
     ``runs_dir/<key[:16]>/`` holds each run's files. ``workers`` defaults to the number of
-    cores (local) and is ignored with a ``scheduler`` address (the cluster decides).
+    cores (local) and is ignored with a ``scheduler`` address (the cluster decides; give it
+    one thread per worker, ``dask worker ADDRESS --nthreads 1``, for one run per core).
     Identical specs in one batch run once.
     """
     runs_dir = Path(runs_dir)
@@ -149,7 +150,7 @@ def run_batch(specs: Sequence[RunSpec], store: RunStore, runs_dir: str | Path, *
             store.mark_running(k, parameters=spec.parameters, config=spec.config,
                                code_version=code_version, stage=spec.stage,
                                out_dir=str(runs_dir / k[:16]))
-        submit = _dask_submitter(scheduler) if scheduler else None
+        submit = _dask_submitter(scheduler, connect_timeout) if scheduler else None
         if submit is None:
             _run_local(todo, specs, runs_dir, workers or _default_workers(), record, bar, task)
         else:
@@ -213,7 +214,7 @@ def _run_local(todo, specs, runs_dir, workers, record, bar, task) -> None:
     pool.shutdown(wait=True)
 
 
-def _dask_submitter(address: str):
+def _dask_submitter(address: str, timeout: float = 10.0):
     try:
         from distributed import Client
     except ImportError as exc:  # pragma: no cover - dask is a dependency
@@ -221,7 +222,7 @@ def _dask_submitter(address: str):
     from demcal.errors import InputError
 
     try:
-        client = Client(address, timeout="10s")
+        client = Client(address, timeout=f"{timeout}s")
     except (OSError, TimeoutError, ValueError) as exc:
         raise InputError(f"cannot reach the Dask scheduler at {address}: {_short_error(exc)}") from None
     return client
