@@ -143,3 +143,35 @@ def test_missing_campaign_file_exits_2(tmp_path):
     r = subprocess.run([PYTHON, "-m", "demcal", "calibrate", str(tmp_path / "nope.toml"), "--out",
                         str(tmp_path / "o")], env=cli_env(), capture_output=True, text=True, timeout=120)
     assert r.returncode == 2 and r.stderr.startswith("error: ") and len(r.stderr.strip().splitlines()) == 1
+
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+
+
+def _target_of(tmp_path, table: str):
+    from demcal.calibrate.campaign import measured_target
+    from demcal.config.campaign import load_campaign
+
+    p = write_tiny_campaign(tmp_path)
+    p.write_text(p.read_text().replace("[target]\nangle_deg = 40.0\n", table))
+    cfg, here = load_campaign(p)
+    return measured_target(cfg, here)
+
+
+def test_target_from_photos_is_the_mean_of_the_replicates(tmp_path):
+    here = EXAMPLES / "photos"
+    paths = ", ".join(f'"{here / f"replicate_{i}.jpg"}"' for i in (1, 2, 3))
+    t = _target_of(tmp_path, f"[target.photos]\npaths = [{paths}]\nbase_diameter_mm = 150.0\n")
+    truth = [json.loads((here / f"replicate_{i}.json").read_text())["answer"]["gaussian"]["angle_deg"]
+             for i in (1, 2, 3)]   # the angles the synthetic photos were drawn with
+    assert t["source"] == "photos" and len(t["photos"]) == 3
+    assert abs(t["angle_deg"] - sum(truth) / 3) < 0.5
+    assert t["sd_deg"] == pytest.approx(pd.Series([p["angle_deg"] for p in t["photos"]]).std(ddof=1))
+
+
+def test_target_from_moisture(tmp_path):
+    t = _target_of(tmp_path, f'[target.moisture]\ndata = "{EXAMPLES / "moisture.csv"}"\nmoisture = 0.45\n')
+    # examples/moisture.csv was drawn from AoR = 31.1·exp(0.528·Cm) + noise
+    assert t["source"] == "moisture" and abs(t["angle_deg"] - 31.1 * math.exp(0.528 * 0.45)) < 1.0
+    lo, hi = t["interval_deg"]
+    assert lo < t["angle_deg"] < hi

@@ -19,7 +19,12 @@ def calibrate(
     response surface → optimizer → verification runs → report."""
     from demcal.calibrate.campaign import run_campaign
 
-    res = run_campaign(campaign, out, scheduler=scheduler, progress=True)
+    try:
+        res = run_campaign(campaign, out, scheduler=scheduler, progress=True)
+    except KeyboardInterrupt:
+        typer.echo(f"interrupted: the finished runs are in {out / 'runs.sqlite'}; "
+                   "run the same command again to resume", err=True)
+        raise typer.Exit(130) from None
     if json_out:
         from demcal.calibrate.store import _clean_json
 
