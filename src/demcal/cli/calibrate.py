@@ -18,9 +18,13 @@ def calibrate(
     """Run (or resume) a calibration campaign: target AoR → screening → Box-Behnken →
     response surface → optimizer → verification runs → report."""
     from demcal.calibrate.campaign import run_campaign
+    from demcal.errors import SimulationError
 
     try:
         res = run_campaign(campaign, out, scheduler=scheduler, progress=True)
+    except SimulationError as exc:   # e.g. a worker process died: resumable, not a user mistake
+        typer.echo(f"error: {exc}", err=True)
+        raise typer.Exit(1) from None
     except KeyboardInterrupt:
         typer.echo(f"interrupted: the finished runs are in {out / 'runs.sqlite'}; "
                    "run the same command again to resume", err=True)
