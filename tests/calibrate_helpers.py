@@ -44,14 +44,14 @@ high = 1.0
 [[factors]]
 name = "pp_rolling_friction"
 key = "particle_particle.rolling_friction"
-low = 0.02
+low = 0.05
 high = 0.2
 
 [[factors]]
 name = "surface_energy"
 key = "particle_particle.surface_energy"
 unit = "J/m^2"
-low = 0.0
+low = 0.03
 high = 0.1
 
 [screening]

@@ -101,6 +101,14 @@ def _response_of(summary: dict | None, which: str) -> float:
     return float(v) if isinstance(v, (int, float)) and math.isfinite(v) else math.nan
 
 
+def _is_heap(summary: dict | None, min_fraction: float) -> bool:
+    """Did enough spheres stay on the disc to call it a heap?"""
+    if summary is None:
+        return False
+    n, n_heap = summary.get("n_particles") or 0, summary.get("n_heap") or 0
+    return n > 0 and n_heap >= min_fraction * n
+
+
 def _run_table(cfg: CampaignConfig, here: Path, table: pd.DataFrame, names: list[str],
                held: dict[str, float], stage: str, store: RunStore, out: Path, *,
                scheduler: str | None, progress: bool, code_version: str) -> StageRuns:
@@ -115,12 +123,14 @@ def _run_table(cfg: CampaignConfig, here: Path, table: pd.DataFrame, names: list
     outcome = run_batch(specs, store, out / "runs", code_version=code_version, workers=cfg.workers,
                         scheduler=scheduler, progress=progress, description=stage)
     t = table.copy()
-    t[RESPONSE] = [_response_of(s, cfg.response) for s in outcome.results]
+    t[RESPONSE] = [_response_of(s, cfg.response) if _is_heap(s, cfg.min_heap_fraction) else math.nan
+                   for s in outcome.results]
     t["gaussian_aor_deg"] = [_response_of(s, "angle_deg") for s in outcome.results]
     t["r_squared"] = [_response_of(s, "r_squared") for s in outcome.results]
     t["height_diameter_deg"] = [_response_of(s, "height_diameter_deg") for s in outcome.results]
     t["stopped_because"] = [s.get("stopped_because") if s else "failed" for s in outcome.results]
     t["n_heap"] = [s.get("n_heap") if s else None for s in outcome.results]
+    t["heap"] = [_is_heap(s, cfg.min_heap_fraction) for s in outcome.results]
     t["wall_time_s"] = outcome.timings
     t["run_key"] = [k[:16] for k in outcome.keys]
     t["error"] = outcome.errors
@@ -132,8 +142,8 @@ def _usable(stage: StageRuns, what: str, notes: list[str]) -> pd.DataFrame:
     ok = stage.table[np.isfinite(stage.table[RESPONSE].to_numpy(dtype=float))]
     lost = len(stage.table) - len(ok)
     if lost:
-        notes.append(f"{what}: {lost} of {len(stage.table)} runs gave no {RESPONSE} "
-                     "(no fit or failed) and were left out of the analysis")
+        notes.append(f"{what}: {lost} of {len(stage.table)} runs gave no {RESPONSE} (no heap on "
+                     "the disc, no fit, or failed) and were left out of the analysis")
     return ok
 
 

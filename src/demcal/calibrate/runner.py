@@ -207,9 +207,10 @@ def _run_local(todo, specs, runs_dir, workers, record, bar, task) -> None:
                 record(k, summary, None)
                 _advance(bar, task, summary, len(todo[k]))
     except BaseException:
-        pool.shutdown(wait=False, cancel_futures=True)
-        for p in list(getattr(pool, "_processes", {}).values()):  # stop runs in flight now
+        procs = list((getattr(pool, "_processes", None) or {}).values())
+        for p in procs:   # stop the runs in flight now (they are lost, nothing else is)
             p.terminate()
+        pool.shutdown(wait=False, cancel_futures=True)
         raise
     pool.shutdown(wait=True)
 

@@ -114,6 +114,9 @@ class CampaignConfig(StrictModel):
     workers: int | None = Field(default=None, ge=1)   # None: one per core
     alpha: float = Field(default=0.05, gt=0, lt=1)
     response: Literal["angle_deg", "height_diameter_deg"] = "angle_deg"
+    # a run whose disc keeps fewer than this fraction of the spheres formed no heap (the rest
+    # rolled off): its response is missing, not the angle of a few stacked spheres
+    min_heap_fraction: float = Field(default=0.2, ge=0, lt=1)
     stages: list[Literal["screening", "response_surface", "verification"]] = Field(
         default_factory=lambda: list(STAGES))
     base: BaseRepose = Field(default_factory=BaseRepose)
