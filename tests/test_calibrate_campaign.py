@@ -49,10 +49,13 @@ def test_end_to_end_tiny_campaign(uninterrupted):
     assert len(pb) == 8 and len(bbd) == 14
     assert pb["seed"].nunique() == 8 and bbd["seed"].nunique() == 14   # each replicate its own packing
     assert cal["bookkeeping"]["ran"] == 8 + 14 + 1 and cal["bookkeeping"]["failed"] == 0
-    # every response is a real measured heap angle
-    assert bbd["aor_deg"].between(5, 85).all()
+    # every response is a measured heap angle; runs that left no heap on the disc have none
+    finite = bbd["aor_deg"].dropna()
+    assert len(finite) >= 12 and finite.between(5, 85).all()
+    assert (bbd["aor_deg"].isna() == ~bbd["heap"]).all()
+    assert (bbd.loc[~bbd["heap"], "n_heap"] < 0.2 * 300).all()
     # the response varies over the box far more than the tolerance asked of the verification
-    assert bbd["aor_deg"].max() - bbd["aor_deg"].min() > 15
+    assert finite.max() - finite.min() > 15
     best = cal["best"]
     assert abs(best["predicted_deg"] - 40.0) < 0.05           # the optimizer hit the target on the model
     s = res.rsm_result.s                                       # the model's residual scatter (°)
