@@ -23,6 +23,7 @@ import pandas as pd
 
 from demcal.calibrate.runner import RunSpec, run_batch
 from demcal.calibrate.store import RunStore, _clean_json
+from demcal.calibrate.store import code_version as store_code_version
 from demcal.config.campaign import CampaignConfig, load_campaign, repose_for, resolve_path
 from demcal.errors import InputError
 
@@ -186,7 +187,6 @@ def run_campaign(path: str | Path, out_dir: str | Path, *, scheduler: str | None
     ``out_dir/runs.sqlite`` is the run store, ``out_dir/runs/<key>/`` each run's files;
     the report (``report.html``, PNGs, CSVs, ``calibration.json``) is written at the end.
     """
-    import demcal
     from demcal.doe import analyze_screening, box_behnken, fit_response_surface, optimize, plackett_burman
 
     cfg, here = load_campaign(path)
@@ -196,7 +196,7 @@ def run_campaign(path: str | Path, out_dir: str | Path, *, scheduler: str | None
     out.mkdir(parents=True, exist_ok=True)
     if Path(path).resolve() != (out / "campaign.toml").resolve():
         shutil.copyfile(path, out / "campaign.toml")   # what this folder was run from
-    code_version = demcal.__version__
+    code_version = store_code_version()
     factors = _factor_objects(cfg)
     by_name = {f.name: f for f in factors}
     centres = {f.name: _centre(f) for f in factors}

@@ -59,6 +59,31 @@ def canonical_json(obj: Any) -> str:
     return json.dumps(_clean_json(obj), sort_keys=True, separators=(",", ":"))
 
 
+#: the packages whose code decides a run's result (engine, scene, estimator, repose config)
+RESULT_CODE = ("dem", "scenes", "aor", "config/repose.py")
+
+
+def code_version() -> str:
+    """``demcal.__version__`` + a digest of the source that produces a run's result.
+
+    The package version alone would not change while the engine is being developed; the
+    digest of ``demcal.dem``, ``demcal.scenes``, ``demcal.aor`` and the repose config makes
+    any change there a new code version, so a resumed campaign never mixes runs of two
+    engines. (The DOE, report and CLI code is not in it: changing them reuses the runs.)
+    """
+    import demcal
+
+    root = Path(demcal.__file__).resolve().parent
+    h = hashlib.sha256()
+    for part in RESULT_CODE:
+        p = root / part
+        files = sorted(p.rglob("*.py")) if p.is_dir() else [p]
+        for f in files:
+            h.update(str(f.relative_to(root)).encode())
+            h.update(f.read_bytes())
+    return f"{demcal.__version__}+{h.hexdigest()[:12]}"
+
+
 def run_key(config: dict, code_version: str) -> str:
     """SHA-256 (hex) of the canonical JSON of the resolved config and the code version."""
     payload = canonical_json({"config": config, "code_version": code_version})
