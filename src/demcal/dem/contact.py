@@ -121,6 +121,30 @@ def damping_coefficient(beta: float, stiffness: float, m_eff: float) -> float:
 
 
 @numba.njit(cache=True, inline="always")
+def rotate_into_tangent_plane(sx: float, sy: float, sz: float,
+                              nx: float, ny: float, nz: float
+                              ) -> tuple[float, float, float]:
+    """A stored spring ``s`` rotated into the plane normal to the unit ``n``, same length.
+
+    Its normal part is removed, s - (s·n) n, and the rest rescaled to |s| (left as it
+    is when nothing remains); used for the tangential and the rolling spring, whose
+    contact normal turns between steps.
+    """
+    old2 = sx * sx + sy * sy + sz * sz
+    dot = sx * nx + sy * ny + sz * nz
+    sx -= dot * nx
+    sy -= dot * ny
+    sz -= dot * nz
+    new2 = sx * sx + sy * sy + sz * sz
+    if new2 > 0.0:
+        k = math.sqrt(old2 / new2)
+        sx *= k
+        sy *= k
+        sz *= k
+    return sx, sy, sz
+
+
+@numba.njit(cache=True, inline="always")
 def tangential_mindlin(xix: float, xiy: float, xiz: float,
                        nx: float, ny: float, nz: float,
                        vtx: float, vty: float, vtz: float,
@@ -135,18 +159,7 @@ def tangential_mindlin(xix: float, xiy: float, xiz: float,
     F_t = s_t ξ + c_t v_t, and if |F_t| > limit it is scaled to the limit and ξ reset so
     that the spring force alone equals it (sliding). Returns ``(F_t, ξ_new)`` components.
     """
-    # rotate the spring into the tangent plane, keeping its length
-    old2 = xix * xix + xiy * xiy + xiz * xiz
-    dot = xix * nx + xiy * ny + xiz * nz
-    xix -= dot * nx
-    xiy -= dot * ny
-    xiz -= dot * nz
-    new2 = xix * xix + xiy * xiy + xiz * xiz
-    if new2 > 0.0:
-        k = math.sqrt(old2 / new2)
-        xix *= k
-        xiy *= k
-        xiz *= k
+    xix, xiy, xiz = rotate_into_tangent_plane(xix, xiy, xiz, nx, ny, nz)
     xix += vtx * dt
     xiy += vty * dt
     xiz += vtz * dt
@@ -203,17 +216,7 @@ def rolling_type_c(mx: float, my: float, mz: float,
     wrx -= wn * nx
     wry -= wn * ny
     wrz -= wn * nz
-    old2 = mx * mx + my * my + mz * mz
-    dot = mx * nx + my * ny + mz * nz
-    mx -= dot * nx
-    my -= dot * ny
-    mz -= dot * nz
-    new2 = mx * mx + my * my + mz * mz
-    if new2 > 0.0:
-        k = math.sqrt(old2 / new2)
-        mx *= k
-        my *= k
-        mz *= k
+    mx, my, mz = rotate_into_tangent_plane(mx, my, mz, nx, ny, nz)
     mx -= k_r * wrx * dt
     my -= k_r * wry * dt
     mz -= k_r * wrz * dt

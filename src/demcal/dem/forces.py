@@ -24,6 +24,7 @@ import numpy as np
 from numba import prange
 
 from demcal.dem.contact import DELTA_CUTOFF, contact, jkr_length
+from demcal.dem.integrate import kick_drift_particle, watch_particle
 from demcal.dem.walls import TRIANGLE, wall_distance
 
 T_E, T_G, T_BETA, T_MUS, T_MUR, T_GAMMA, T_DEFINED = range(7)
@@ -307,33 +308,17 @@ def gather(x, v, w, acc, alpha, radius, mass, inertia, mat, fixed, active, table
                 v[i, h] += kick * acc[i, h]
                 w[i, h] += kick * alpha[i, h]
             if drift_next:
-                # the next step's first half kick and drift, fused (same operations, same
-                # order as integrate.drift: the results are bit-identical)
-                v0 = v[i, 0] + half * acc[i, 0]
-                v1 = v[i, 1] + half * acc[i, 1]
-                v2 = v[i, 2] + half * acc[i, 2]
-                v[i, 0] = v0
-                v[i, 1] = v1
-                v[i, 2] = v2
-                w[i, 0] += half * alpha[i, 0]
-                w[i, 1] += half * alpha[i, 1]
-                w[i, 2] += half * alpha[i, 2]
-                x[i, 0] += dt * v0
-                x[i, 1] += dt * v1
-                x[i, 2] += dt * v2
-                s2 = v0 * v0 + v1 * v1 + v2 * v2
-                if not math.isfinite(s2 + x[i, 0] + x[i, 1] + x[i, 2]
-                                     + w[i, 0] + w[i, 1] + w[i, 2]):
+                # the next step's first half kick and drift, fused (the same inlined
+                # function as integrate.drift: the results are bit-identical)
+                s2, finite = kick_drift_particle(x, v, w, acc, alpha, i, half, dt)
+                if not finite:
                     n_bad += 1
                 else:
                     max_v2 = max(max_v2, s2)
         if drift_next:
-            d0 = x[i, 0] - x_ref[i, 0]
-            d1 = x[i, 1] - x_ref[i, 1]
-            d2 = x[i, 2] - x_ref[i, 2]
-            max_d2 = max(max_d2, d0 * d0 + d1 * d1 + d2 * d2)
-            if (x[i, 0] < lo[0] or x[i, 0] > hi[0] or x[i, 1] < lo[1] or x[i, 1] > hi[1]
-                    or x[i, 2] < lo[2] or x[i, 2] > hi[2]):
+            d2, out = watch_particle(x, x_ref, i, lo, hi)
+            max_d2 = max(max_d2, d2)
+            if out:
                 n_out += 1
     return max_d2, max_v2, n_bad, n_out
 

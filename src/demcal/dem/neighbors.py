@@ -28,6 +28,21 @@ from demcal.dem.walls import wall_distance
 N_HISTORY = 6
 
 
+@numba.njit(cache=True, inline="always")
+def _carry_history(hist, pos, old_start, old_partner, old_hist, i, partner):
+    """Copy into ``hist[pos]`` the history row of ``i``'s old contact with ``partner``.
+
+    ``old_start`` (CSR by particle), ``old_partner`` (the other particle or the wall
+    element) and ``old_hist`` are the previous build's list; a new contact's row is left
+    as it is (zero).
+    """
+    for k in range(old_start[i], old_start[i + 1]):
+        if old_partner[k] == partner:
+            for h in range(old_hist.shape[1]):
+                hist[pos, h] = old_hist[k, h]
+            break
+
+
 @numba.njit(cache=True)
 def bin_particles(x, active, lo, cell_size, dims):
     """Counting sort of the active particles into cells.
@@ -126,11 +141,7 @@ def build_pairs(x, radius, active, lo, cell_size, dims, reach,
                                 else:
                                     pi[pos] = i
                                     pj[pos] = j
-                                    for k in range(old_start[i], old_start[i + 1]):
-                                        if old_j[k] == j:
-                                            for h in range(old_hist.shape[1]):
-                                                hist[pos, h] = old_hist[k, h]
-                                            break
+                                    _carry_history(hist, pos, old_start, old_j, old_hist, i, j)
                                     pos += 1
             if sweep == 0:
                 counts[i + 1] = found
@@ -291,11 +302,7 @@ def build_wall_pairs(x, radius, active, kind, params, bounds, reach,
                     found += 1
                 else:
                     elem[pos] = e
-                    for k in range(old_start[i], old_start[i + 1]):
-                        if old_e[k] == e:
-                            for h in range(old_hist.shape[1]):
-                                hist[pos, h] = old_hist[k, h]
-                            break
+                    _carry_history(hist, pos, old_start, old_e, old_hist, i, e)
                     pos += 1
             if sweep == 0:
                 counts[i + 1] = found
