@@ -37,6 +37,8 @@ def test_cone_angles(cones):
         assert abs(m.fit.left_deg - m.fit.right_deg) < 2
         # height/diameter of the sphere silhouette: arctan(2H/D) of the cone itself
         assert m.height_diameter_deg == pytest.approx(th, abs=2.0)
+        # straight lines through 20-80 % of the height: the cone's own slope
+        assert m.line_fit.angle_deg == pytest.approx(th, abs=1.5)
     angles = [cones[th].fit.angle_deg for th in sorted(cones)]
     assert angles == sorted(angles)
 

@@ -38,6 +38,7 @@ def repose(
         ("left / right flank", f"{f(res.left_deg, '.2f', '°')} / {f(res.right_deg, '.2f', '°')}"),
         ("fit R²", f(res.r_squared, ".4f")),
         ("AoR (height/diameter)", f(res.height_diameter_deg, ".2f", "°")),
+        ("AoR (line fit, 20-80 % of the height)", f(res.line_fit_deg, ".2f", "°")),
         ("particles: start / heap / fell off / in funnel",
          f"{res.n_particles} / {res.n_heap} / {res.n_removed} / {res.n_in_funnel}"),
         ("stopped because", res.stopped_because

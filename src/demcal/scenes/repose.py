@@ -43,6 +43,7 @@ class ReposeResult:
     right_deg: float
     r_squared: float
     height_diameter_deg: float       # arctan(2H/D)
+    line_fit_deg: float              # straight lines on each flank, 20-80 % of the height
     heap_height_mm: float
     n_particles: int                 # spheres at the start
     n_heap: int                      # spheres on the disc at the end
@@ -401,9 +402,10 @@ def heap_selection(cfg: ReposeConfig, centres: np.ndarray, radii: np.ndarray) ->
 @dataclass
 class HeapMeasurement:
     profile: object
-    fit: object | None
+    fit: object | None               # GaussianAoR
     height_diameter_deg: float
     error: str | None
+    line_fit: object | None = None   # LineAoR: straight lines through 20-80 % of the height
 
 
 def measure_heap(centres: np.ndarray, radii: np.ndarray, *, pixel_mm: float = 0.5,
@@ -411,7 +413,7 @@ def measure_heap(centres: np.ndarray, radii: np.ndarray, *, pixel_mm: float = 0.
     """AoR of a heap of spheres on the plane z = 0 (centres, radii in m): the Gaussian
     inflection fit of the side-view profile and height/diameter. A heap the estimator cannot
     fit gives ``fit = None`` and the reason in ``error``."""
-    from demcal.aor import gaussian_aor, heap_profile, height_diameter_aor
+    from demcal.aor import gaussian_aor, heap_profile, height_diameter_aor, line_fit_aor
 
     if len(radii) == 0:
         return HeapMeasurement(None, None, math.nan, "no particles on the disc")
@@ -425,7 +427,11 @@ def measure_heap(centres: np.ndarray, radii: np.ndarray, *, pixel_mm: float = 0.
         hd = float(height_diameter_aor(profile))
     except (InputError, RuntimeError, ValueError):
         hd = math.nan
-    return HeapMeasurement(profile, fit, hd, error)
+    try:
+        line = line_fit_aor(profile)
+    except (InputError, RuntimeError, ValueError):
+        line = None
+    return HeapMeasurement(profile, fit, hd, error, line)
 
 
 def plot_heap_side(centres: np.ndarray, radii: np.ndarray, measurement: HeapMeasurement, path,
@@ -467,6 +473,13 @@ def plot_heap_side(centres: np.ndarray, radii: np.ndarray, measurement: HeapMeas
             ax.plot(xi + dx, yi + slope * dx, color="k", lw=1, ls="--")
             ax.annotate(f"{ang:.1f}°", (xi, yi), textcoords="offset points",
                         xytext=(sign * 14, 6), ha="center", fontsize=9)
+    line = measurement.line_fit
+    if line is not None:
+        for (x0s, x1s), (slope, icpt), lab in ((line.left_segment_mm, line.left_line, f"line fit {line.angle_deg:.1f}°"),
+                                                (line.right_segment_mm, line.right_line, None)):
+            if math.isfinite(slope):
+                xs = np.array([x0s, x1s])
+                ax.plot(xs, slope * xs + icpt, color="tab:green", lw=1.5, label=lab)
     ax.set_aspect("equal")
     ax.set_xlim(-half * 1.25, half * 1.25)
     top = max(float((c[:, 2] + r).max()) if len(c) else 1.0, 1.0)
@@ -550,6 +563,7 @@ def run_repose(config: ReposeConfig, out_dir, progress: bool = False) -> ReposeR
         angle_deg=fit.angle_deg if fit else nan, left_deg=fit.left_deg if fit else nan,
         right_deg=fit.right_deg if fit else nan, r_squared=fit.r_squared if fit else nan,
         height_diameter_deg=m.height_diameter_deg, heap_height_mm=heap_h,
+        line_fit_deg=float(m.line_fit.angle_deg) if m.line_fit is not None else nan,
         n_particles=pour.n_particles, n_heap=int(on_disc.sum()), n_removed=pour.n_removed,
         n_in_funnel=int(in_funnel.sum()), stopped_because=pour.stopped_because,
         settled_time_s=pour.settled_since, simulated_time_s=pour.simulated_time_s,
@@ -573,6 +587,10 @@ def run_repose(config: ReposeConfig, out_dir, progress: bool = False) -> ReposeR
         "wall_time_s": res.wall_time_s,
         "settled_time_s": res.settled_time_s,
         "height_diameter_deg": res.height_diameter_deg,
+        "line_fit": ({"angle_deg": m.line_fit.angle_deg, "left_deg": m.line_fit.left_deg,
+                      "right_deg": m.line_fit.right_deg,
+                      "r_squared": [m.line_fit.left_r_squared, m.line_fit.right_r_squared]}
+                     if m.line_fit is not None else None),
         "heap_height_mm": res.heap_height_mm,
         "fit": ({"y0": fit.y0, "A": fit.A, "xc": fit.xc, "w": fit.w, "stderr": dict(fit.stderr)}
                 if fit else None),
