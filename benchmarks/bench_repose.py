@@ -88,8 +88,10 @@ def main() -> None:
             notes.append(f"paper run truncated at {args.paper_t_end} s ({r['inserted']} of 60 000 spheres in); "
                          f"a full 3 s run with ~70 % of 60 000 spheres in the run on average at this rate: "
                          f"~{est / 3600:.1f} h (extrapolated; the rate grows with the particle count)")
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     notes.append("trajectory output off (output_every = 1000 s); wall times include building the scene and "
-                 "measuring the heap; provisional figures on a shared 2-core machine")
+                 f"measuring the heap; load average {load:.1f} at the end"
+                 + (" (other work shared the cores: provisional figures)" if load > (os.cpu_count() or 1) else ""))
     if not args.no_write:
         write_section(rows, notes)
         print(f"wrote the {SECTION} section of {RESULTS}")
