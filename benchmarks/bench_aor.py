@@ -12,7 +12,6 @@ contour, tilt, fit) — best and median of several runs — and writes the
 from __future__ import annotations
 
 import platform
-import re
 import statistics
 import subprocess
 import sys
@@ -20,13 +19,14 @@ import tempfile
 import time
 from pathlib import Path
 
+from results import RESULTS, update_section  # benchmarks/results.py
+
 import numpy as np
 
 from demcal.aor import heap_profile
 from demcal.aor.measure import measure_photo
 from demcal.aor.synthetic import Scene, gaussian_profile, render_photo, save_photo, sphere_heap
 
-RESULTS = Path(__file__).resolve().parent / "RESULTS.md"
 SECTION = "bench_aor.py"
 
 
@@ -74,10 +74,7 @@ def main() -> None:
     ]
     text = "\n".join(lines)
     print(text)
-    old = RESULTS.read_text() if RESULTS.exists() else "# Benchmark results\n\n"
-    pat = re.compile(rf"^## {re.escape(SECTION)}\n.*?(?=^## |\Z)", re.S | re.M)
-    new = pat.sub(text + "\n", old) if pat.search(old) else old.rstrip("\n") + "\n\n" + text + "\n"
-    RESULTS.write_text(new)
+    update_section(SECTION, text)
 
 
 if __name__ == "__main__":

@@ -15,11 +15,12 @@ import tempfile
 import time
 from pathlib import Path
 
+from results import RESULTS, update_section  # benchmarks/results.py
+
 from demcal.calibrate.campaign import run_campaign
 
 ROOT = Path(__file__).resolve().parents[1]
 DEMO = ROOT / "examples" / "campaign_demo.toml"
-RESULTS = Path(__file__).resolve().parent / "RESULTS.md"
 SECTION = "bench_campaign.py"
 
 
@@ -45,11 +46,7 @@ def write_section(rows: list[dict], resume_s: float) -> None:
                      f"{r['mean_run']:.2f} | {base / r['wall']:.2f} |")
     lines += ["", f"- resume with all 12 runs in the store (nothing to run): {resume_s:.2f} s "
               "(config checks, store look-ups, screening analysis)", ""]
-    text = RESULTS.read_text() if RESULTS.exists() else "# Benchmark results\n\n"
-    pat = re.compile(rf"^## {re.escape(SECTION)}\n.*?(?=^## |\Z)", re.S | re.M)
-    block = "\n".join(lines) + "\n"
-    text = pat.sub(lambda _: block, text) if pat.search(text) else text.rstrip("\n") + "\n\n" + block
-    RESULTS.write_text(text)
+    update_section(SECTION, "\n".join(lines))
 
 
 def main() -> None:

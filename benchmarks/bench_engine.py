@@ -45,6 +45,8 @@ import time
 from datetime import datetime, timezone
 from pathlib import Path
 
+from results import RESULTS, update_section  # benchmarks/results.py
+
 import numpy as np
 from scipy.spatial import cKDTree
 
@@ -56,8 +58,7 @@ from demcal.dem.simulation import ParticleSet, Simulation  # noqa: E402
 from demcal.dem.walls import PlaneWall  # noqa: E402
 
 PACKING = HERE / "data" / "packing_50000.npz"
-RESULTS = HERE / "RESULTS.md"
-SECTION = "## bench_engine.py"
+SECTION = "bench_engine.py"
 
 # The material of particles and walls (a soil-like substrate, DESIGN §4 ranges).
 DENSITY = 1500.0          # kg/m³
@@ -289,17 +290,6 @@ def table(rows):
     return "\n".join([head, *body])
 
 
-def write_results(text):
-    old = RESULTS.read_text() if RESULTS.exists() else "# Benchmark results\n"
-    pattern = re.compile(rf"^{re.escape(SECTION)}\n.*?(?=^## |\Z)", re.S | re.M)
-    new_section = f"{SECTION}\n\n{text.strip()}\n\n"
-    if pattern.search(old):
-        old = pattern.sub(lambda _: new_section, old)
-    else:
-        old = old.rstrip() + "\n\n" + new_section
-    RESULTS.write_text(old)
-
-
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--packing", type=Path, default=PACKING)
@@ -375,7 +365,7 @@ def main():
               "zero-load contact; rolling is `sds` (a spring-dashpot-slider like type C)."]
     text = "\n".join(lines)
     if not args.no_write:
-        write_results(text)
+        update_section(SECTION, text)
         print(f"wrote the {SECTION!r} section of {RESULTS}")
 
 

@@ -16,15 +16,15 @@ import argparse
 import json
 import os
 import platform
-import re
 import tempfile
 import time
 from pathlib import Path
 
+from results import RESULTS, update_section  # benchmarks/results.py
+
 from demcal.config.repose import build_config
 from demcal.scenes.repose import run_repose
 
-RESULTS = Path(__file__).resolve().parent / "RESULTS.md"
 SECTION = "bench_repose.py"
 
 
@@ -55,11 +55,7 @@ def write_section(rows: list[dict], notes: list[str]) -> None:
         lines.append(f"| {r['label']} | {r['n']} | {r['steps']} | {r['sim_t']:.3f} | {r['stopped']} | "
                      f"{r['wall']:.1f} | {r['pss']:.3g} | {r['aor']:.2f} | {r['r2']:.3f} |")
     lines += [""] + [f"- {n}" for n in notes] + [""]
-    text = RESULTS.read_text() if RESULTS.exists() else "# Benchmark results\n\n"
-    pat = re.compile(rf"^## {re.escape(SECTION)}\n.*?(?=^## |\Z)", re.S | re.M)
-    block = "\n".join(lines) + "\n"
-    text = pat.sub(lambda _: block, text) if pat.search(text) else text.rstrip("\n") + "\n\n" + block
-    RESULTS.write_text(text)
+    update_section(SECTION, "\n".join(lines))
 
 
 def main() -> None:
