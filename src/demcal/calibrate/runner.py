@@ -176,12 +176,27 @@ def _advance(bar, task, summary: dict | None, n: int) -> None:
     bar.update(task, advance=n, info=info)
 
 
+def _finish(fut, k: str, n: int, record, bar, task) -> None:
+    """Record a finished future: its summary, or its error when the run could not go on
+    (recorded as failed; the campaign goes on). Anything else propagates."""
+    from demcal.errors import DemcalError
+
+    try:
+        summary = fut.result()
+    except (DemcalError, FloatingPointError, ValueError, ArithmeticError) as exc:
+        record(k, None, _short_error(exc))
+        summary = None
+    else:
+        record(k, summary, None)
+    _advance(bar, task, summary, n)
+
+
 def _run_local(todo, specs, runs_dir, workers, record, bar, task) -> None:
     import multiprocessing as mp
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
     from concurrent.futures.process import BrokenProcessPool
 
-    from demcal.errors import DemcalError, SimulationError
+    from demcal.errors import SimulationError
 
     ctx = mp.get_context("spawn")
     pool = ProcessPoolExecutor(max_workers=min(workers, len(todo)), mp_context=ctx,
@@ -195,17 +210,10 @@ def _run_local(todo, specs, runs_dir, workers, record, bar, task) -> None:
             for fut in done:
                 k = futures[fut]
                 try:
-                    summary = fut.result()
+                    _finish(fut, k, len(todo[k]), record, bar, task)
                 except BrokenProcessPool:
                     raise SimulationError("a worker process died (killed or out of memory); "
                                           "rerun the campaign to resume") from None
-                except (DemcalError, FloatingPointError, ValueError, ArithmeticError) as exc:
-                    # a run that cannot go on: recorded as failed, the campaign goes on
-                    record(k, None, _short_error(exc))
-                    _advance(bar, task, None, len(todo[k]))
-                    continue
-                record(k, summary, None)
-                _advance(bar, task, summary, len(todo[k]))
     except BaseException:
         procs = list((getattr(pool, "_processes", None) or {}).values())
         for p in procs:   # stop the runs in flight now (they are lost, nothing else is)
@@ -232,8 +240,6 @@ def _dask_submitter(address: str, timeout: float = 10.0):
 def _run_dask(client, todo, specs, runs_dir, record, bar, task) -> None:
     from distributed import as_completed
 
-    from demcal.errors import DemcalError
-
     try:
         futures = {}
         for k, idx in todo.items():
@@ -242,13 +248,6 @@ def _run_dask(client, todo, specs, runs_dir, record, bar, task) -> None:
             futures[fut] = k
         for fut in as_completed(list(futures)):
             k = futures[fut]
-            try:
-                summary = fut.result()
-            except (DemcalError, FloatingPointError, ValueError, ArithmeticError) as exc:
-                record(k, None, _short_error(exc))
-                _advance(bar, task, None, len(todo[k]))
-                continue
-            record(k, summary, None)
-            _advance(bar, task, summary, len(todo[k]))
+            _finish(fut, k, len(todo[k]), record, bar, task)
     finally:
         client.close()
