@@ -15,14 +15,16 @@ from pathlib import Path
 
 _HERE = Path(__file__).resolve().parent
 #: Sources whose code ends up inside cached kernels of this package.
-_SOURCES = ("contact.py", "forces.py", "integrate.py", "neighbors.py", "walls.py")
+_SOURCES = ("contact.py", "forces.py", "integrate.py", "neighbors.py", "walls.py", "slots.py")
 _STAMP = "demcal_kernels.sha256"
 
 
 def sources_hash() -> str:
-    """SHA-256 over the engine's kernel sources."""
+    """SHA-256 over the engine's kernel sources (the contact sub-models' included)."""
     h = hashlib.sha256()
-    for name in _SOURCES:
+    names = list(_SOURCES) + sorted(str(p.relative_to(_HERE))
+                                    for p in (_HERE / "submodels").glob("*.py"))
+    for name in names:
         p = _HERE / name
         h.update(name.encode())
         h.update(p.read_bytes() if p.is_file() else b"")

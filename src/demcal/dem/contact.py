@@ -1,6 +1,7 @@
-"""Contact sub-models of EDEM's "Hertz-Mindlin with JKR Cohesion" (DESIGN §3).
+"""Contact formulas of EDEM's "Hertz-Mindlin with JKR Cohesion" (DESIGN §3).
 
-Every function here is a plain scalar function of floats (no arrays, no allocation), so
+The sub-models of :mod:`demcal.dem.submodels` are built from these formulas; the force
+loops compose them through the slots (:mod:`demcal.dem.slots`). Every function here is a plain scalar function of floats (no arrays, no allocation), so
 that the same source compiles with ``numba.njit`` for the CPU loops and could compile
 with ``numba.cuda.jit(device=True)`` for a GPU later. Vectors are passed and returned as
 separate components. Sign convention: a positive normal force is repulsive.
@@ -37,13 +38,21 @@ def jkr_length(r_eff: float, e_eff: float, surface_energy: float) -> float:
     return (math.pi * surface_energy * r_eff * r_eff / e_eff) ** (1.0 / 3.0)
 
 
+@numba.njit(cache=True, inline="always")
+def jkr_cutoff_scaled(r_eff: float, ell: float) -> float:
+    """Cut-off overlap δ_c = Δ_c L²/R* (≤ 0), m, from the JKR length ``ell`` = L."""
+    return DELTA_CUTOFF * ell * ell / r_eff
+
+
 @numba.njit(cache=True)
 def jkr_cutoff(r_eff: float, e_eff: float, surface_energy: float) -> float:
-    """Cut-off overlap δ_c = a_c²/R* - √(4πγa_c/E*) (≤ 0), m; 0 for γ = 0."""
+    """Cut-off overlap δ_c = a_c²/R* - √(4πγa_c/E*) (≤ 0), m; 0 for γ = 0.
+
+    a_c = [9πγR*²/(2E*) (3/4 - 1/√2)]^{1/3} (EDEM's JKR V1), i.e. Δ_c L²/R*.
+    """
     if surface_energy <= 0.0:
         return 0.0
-    ell = jkr_length(r_eff, e_eff, surface_energy)
-    return DELTA_CUTOFF * ell * ell / r_eff
+    return jkr_cutoff_scaled(r_eff, jkr_length(r_eff, e_eff, surface_energy))
 
 
 @numba.njit(cache=True, inline="always")
@@ -187,16 +196,6 @@ def tangential_mindlin(xix: float, xiy: float, xiz: float,
 
 
 @numba.njit(cache=True, inline="always")
-def rolling_type_a(rolling_friction: float, f_rep: float, radius: float) -> float:
-    """EDEM standard rolling friction (type A): torque magnitude μ_r F_rep R_i, N·m.
-
-    The torque on body i is -μ_r F_rep R_i ω̂_i (its own angular velocity direction); the
-    caller applies it along -ω̂_i and clamps it so that it cannot reverse the spin.
-    """
-    return rolling_friction * f_rep * radius
-
-
-@numba.njit(cache=True, inline="always")
 def rolling_type_c(mx: float, my: float, mz: float,
                    nx: float, ny: float, nz: float,
                    wrx: float, wry: float, wrz: float,
@@ -228,54 +227,3 @@ def rolling_type_c(mx: float, my: float, mz: float,
         mz *= k
         return mx, my, mz, mx, my, mz
     return mx - c_r * wrx, my - c_r * wry, mz - c_r * wrz, mx, my, mz
-
-
-@numba.njit(cache=True, inline="always")
-def contact(delta: float, nx: float, ny: float, nz: float,
-            vx: float, vy: float, vz: float,
-            wrx: float, wry: float, wrz: float,
-            xix: float, xiy: float, xiz: float,
-            mrx: float, mry: float, mrz: float,
-            r_eff: float, m_eff: float, i_roll: float, ell: float,
-            e_eff: float, g_eff: float, beta: float,
-            mu_s: float, mu_r: float, surface_energy: float,
-            rolling_model: int, rolling_damping: float, dt: float):
-    """The full Hertz-Mindlin + JKR contact of bodies i and j (composition of the above).
-
-    ``n`` is the unit normal from i towards j, ``v`` the velocity of j's surface point
-    relative to i's at the contact (rotation included), ``w_r = ω_i - ω_j``. Returns
-    ``(in_contact, F_n, F_t(3), ξ(3), M_c(3), m_r(3), T_a)``: F_n the normal force
-    (repulsive positive, damping included: the force on i is -F_n n + F_t), the tangential
-    force on i, the new spring, the type-C rolling torque on i (j gets -M_c) and its spring,
-    and the type-A torque magnitude per unit radius μ_r F_rep (the caller multiplies by
-    its own R and applies it along -ω̂). ``ell`` is the JKR length L (see
-    :func:`jkr_length`; any value when γ = 0).
-    """
-    a, f_el, f_rep = normal_jkr_scaled(delta, r_eff, e_eff, surface_energy, ell)
-    if a <= 0.0:
-        return (False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
-                0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-    vn = vx * nx + vy * ny + vz * nz
-    vtx = vx - vn * nx
-    vty = vy - vn * ny
-    vtz = vz - vn * nz
-    s_n = 2.0 * e_eff * a
-    c_n = damping_coefficient(beta, s_n, m_eff)
-    f_n = f_el - c_n * vn
-    s_t = 8.0 * g_eff * a
-    c_t = damping_coefficient(beta, s_t, m_eff)
-    ftx, fty, ftz, xix, xiy, xiz = tangential_mindlin(
-        xix, xiy, xiz, nx, ny, nz, vtx, vty, vtz, s_t, c_t, mu_s * f_rep, dt)
-    mcx = 0.0
-    mcy = 0.0
-    mcz = 0.0
-    t_a = 0.0
-    if mu_r > 0.0:
-        if rolling_model == 0:
-            t_a = mu_r * f_rep
-        else:
-            k_r = 2.25 * s_n * mu_r * mu_r * r_eff * r_eff
-            c_r = rolling_damping * 2.0 * math.sqrt(i_roll * k_r)
-            mcx, mcy, mcz, mrx, mry, mrz = rolling_type_c(
-                mrx, mry, mrz, nx, ny, nz, wrx, wry, wrz, k_r, mu_r * r_eff * f_rep, c_r, dt)
-    return (True, f_n, ftx, fty, ftz, xix, xiy, xiz, mcx, mcy, mcz, mrx, mry, mrz, t_a)

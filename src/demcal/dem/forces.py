@@ -12,7 +12,12 @@ index), evaluates its wall contacts (each particle owns its wall candidates, so 
 race-free too), applies gravity and type-A rolling friction, and finishes the
 velocity-Verlet step with the second half kick.
 
-Material table ``table[mi, mj, :]`` (both orders filled): E*, G*, β, μ_s, μ_r, γ, defined.
+The contact law is composed by :func:`contact` from the five sub-model slots of
+:mod:`demcal.dem.slots`; ``models`` holds the chosen id per slot and the loops call only
+the generated dispatch (:mod:`demcal.dem.submodels.dispatch`), so none of them knows a
+particular law. Per-pair table ``table[mi, mj, :]`` (both orders filled): E*, G*, a defined
+flag, then the columns the registered sub-models declare. ``pre[k]`` holds, per candidate
+pair, the normal model's per-pair constant and its reach (set at neighbour rebuilds).
 """
 
 from __future__ import annotations
@@ -23,13 +28,13 @@ import numba
 import numpy as np
 from numba import prange
 
-from demcal.dem.contact import DELTA_CUTOFF, contact, jkr_length
 from demcal.dem.integrate import kick_drift_particle, watch_particle
+from demcal.dem.submodels.dispatch import (
+    damping_coefficients, friction_limit, normal_force, normal_prepare, normal_reach,
+    rolling_needs_inertia, rolling_torque, tangential_force,
+)
 from demcal.dem.walls import TRIANGLE, wall_distance
 
-T_E, T_G, T_BETA, T_MUS, T_MUR, T_GAMMA, T_DEFINED = range(7)
-N_TABLE = 7
-ROLLING_MODELS = {"A": 0, "C": 1}
 #: Floating-point freedoms granted to the pair loop (a few per cent faster): reassociation,
 #: contraction into FMA, reciprocals, faster math functions; not "no NaN / no inf". Not
 #: for the gather and drift: with this set combined numba's ``math.isfinite`` no longer
@@ -37,10 +42,42 @@ ROLLING_MODELS = {"A": 0, "C": 1}
 FASTMATH = {"reassoc", "contract", "arcp", "afn", "nsz"}
 
 
+@numba.njit(cache=True, inline="always")
+def contact(models, t, mi, mj, h, k, delta, nx, ny, nz, vx, vy, vz, wrx, wry, wrz,
+            r_eff, m_eff, i_roll, pre, dt):
+    """One contact of bodies i and j, composed from the slots ``models`` (ids, SLOTS order).
+
+    ``n`` is the unit normal from i towards j, ``v`` the velocity of j's surface point
+    relative to i's at the contact (rotation included), ``w_r = ω_i - ω_j``; ``t[mi, mj]``
+    the pair's table row, ``h[k]`` its history row (updated in place), ``pre`` the normal
+    model's per-pair constant. Returns ``(touch, F_n, F_t(3), M(3), T_a)``: F_n the normal
+    force (repulsive positive, damping included: the force on i is -F_n n + F_t), the
+    tangential force on i, the rolling torque on i (j gets -M) and the type-A magnitude per
+    unit radius (the caller multiplies by its own R and applies it along -ω̂).
+    """
+    touch, a, f_el, f_rep, f_pulloff = normal_force(models[0], t, mi, mj, h, k, delta, r_eff,
+                                                    pre)
+    if not touch:
+        return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    vn = vx * nx + vy * ny + vz * nz
+    vtx = vx - vn * nx
+    vty = vy - vn * ny
+    vtz = vz - vn * nz
+    c_n, c_t = damping_coefficients(models[1], t, mi, mj, a, m_eff)
+    f_n = f_el - c_n * vn
+    f_crit = friction_limit(models[2], t, mi, mj, f_el, f_rep, f_pulloff, f_n)
+    ftx, fty, ftz = tangential_force(models[3], t, mi, mj, h, k, nx, ny, nz, vtx, vty, vtz,
+                                     a, c_t, f_crit, dt)
+    mcx, mcy, mcz, t_a = rolling_torque(models[4], t, mi, mj, h, k, nx, ny, nz, wrx, wry, wrz,
+                                        a, r_eff, i_roll, f_crit, dt)
+    return True, f_n, ftx, fty, ftz, mcx, mcy, mcz, t_a
+
+
 @numba.njit(cache=True, parallel=True, error_model="numpy", fastmath=FASTMATH)
-def pair_forces(x, v, w, radius, mass, inertia, mat, table, pi, pj, ell, hist,
-                out_f, out_c, out_m, out_a, rolling_model, rolling_damping, dt):
+def pair_forces(x, v, w, radius, mass, inertia, mat, table, pi, pj, pre, hist,
+                out_f, out_c, out_m, out_a, models, dt):
     """Evaluate every candidate pair once; results per pair (see module docstring)."""
+    inertia_needed = rolling_needs_inertia(models[4])
     for k in prange(pi.shape[0]):
         i = pi[k]
         j = pj[k]
@@ -51,14 +88,13 @@ def pair_forces(x, v, w, radius, mass, inertia, mat, table, pi, pj, ell, hist,
         ri = radius[i]
         rj = radius[j]
         delta = ri + rj - d
-        mi = mat[i]
-        mj = mat[j]
-        gamma = table[mi, mj, T_GAMMA]
         touch = False
-        r_eff = ri * rj / (ri + rj)
-        # quick range test first (δ_c = Δ_c L²/R*; 0 for Hertz): most candidates of a
-        # loose region are out of range
-        if d > 0.0 and delta >= DELTA_CUTOFF * ell[k] * ell[k] / r_eff:
+        # quick range test first (the reach beyond touch, set at the rebuild): most
+        # candidates of a loose region are out of range
+        if d > 0.0 and delta >= -pre[k, 1]:
+            mi = mat[i]
+            mj = mat[j]
+            r_eff = ri * rj / (ri + rj)
             inv = 1.0 / d
             nx = dx * inv
             ny = dy * inv
@@ -72,25 +108,14 @@ def pair_forces(x, v, w, radius, mass, inertia, mat, table, pi, pj, ell, hist,
             vz = v[j, 2] - v[i, 2] - (ox * ny - oy * nx)
             m_eff = mass[i] * mass[j] / (mass[i] + mass[j])
             i_roll = 0.0
-            if rolling_model == 1:
+            if inertia_needed:
                 i_roll = 1.0 / (1.0 / (inertia[i] + mass[i] * ri * ri)
                                 + 1.0 / (inertia[j] + mass[j] * rj * rj))
-            (touch, f_n, ftx, fty, ftz, xix, xiy, xiz,
-             mcx, mcy, mcz, mrx, mry, mrz, t_a) = contact(
-                delta, nx, ny, nz, vx, vy, vz,
+            touch, f_n, ftx, fty, ftz, mcx, mcy, mcz, t_a = contact(
+                models, table, mi, mj, hist, k, delta, nx, ny, nz, vx, vy, vz,
                 w[i, 0] - w[j, 0], w[i, 1] - w[j, 1], w[i, 2] - w[j, 2],
-                hist[k, 0], hist[k, 1], hist[k, 2], hist[k, 3], hist[k, 4], hist[k, 5],
-                r_eff, m_eff, i_roll, ell[k],
-                table[mi, mj, T_E], table[mi, mj, T_G], table[mi, mj, T_BETA],
-                table[mi, mj, T_MUS], table[mi, mj, T_MUR], gamma,
-                rolling_model, rolling_damping, dt)
+                r_eff, m_eff, i_roll, pre[k, 0], dt)
             if touch:
-                hist[k, 0] = xix
-                hist[k, 1] = xiy
-                hist[k, 2] = xiz
-                hist[k, 3] = mrx
-                hist[k, 4] = mry
-                hist[k, 5] = mrz
                 out_f[k, 0] = ftx - f_n * nx
                 out_f[k, 1] = fty - f_n * ny
                 out_f[k, 2] = ftz - f_n * nz
@@ -120,14 +145,20 @@ _FACE_TOL = 1e-12
 
 
 @numba.njit(cache=True, inline="always")
-def _wall_in_range(ri, dist, table, mi, me):
-    """Would a wall element at ``dist`` exert a force (δ ≥ δ_c; δ > 0 for Hertz)?"""
-    gamma = table[mi, me, T_GAMMA]
+def _wall_reach(models, ri, table, mi, me):
+    """The normal model's per-pair constant and reach for particle i on a wall (R* = R_i)."""
+    pre = normal_prepare(models[0], table, mi, me, ri)
+    return pre, normal_reach(models[0], table, mi, me, ri, pre)
+
+
+@numba.njit(cache=True, inline="always")
+def _wall_in_range(models, ri, dist, table, mi, me):
+    """Could a wall element at ``dist`` exert a force (δ ≥ -reach; δ > 0 without reach)?"""
     delta = ri - dist
-    if gamma <= 0.0:
+    reach = _wall_reach(models, ri, table, mi, me)[1]
+    if reach <= 0.0:
         return delta > 0.0
-    ell = jkr_length(ri, table[mi, me, T_E], gamma)
-    return delta >= DELTA_CUTOFF * ell * ell / ri
+    return delta >= -reach
 
 
 @numba.njit(cache=True, inline="always")
@@ -148,7 +179,7 @@ def _is_face_contact(params, nx, ny, nz):
 
 @numba.njit(cache=True)
 def _redundant_triangle_contact(q, i, x, ri, w_start, w_elem, w_kind, w_params, w_mat, w_wall,
-                                table, mi, dist, nx, ny, nz):
+                                table, mi, dist, nx, ny, nz, models):
     """Should the contact of particle i with triangle candidate ``q`` be dropped?
 
     A sphere on a mesh touches the shared edge or vertex of neighbouring triangles through
@@ -166,7 +197,7 @@ def _redundant_triangle_contact(q, i, x, ri, w_start, w_elem, w_kind, w_params, 
         if w_kind[e2] != TRIANGLE or w_wall[e2] != w_wall[e]:
             continue
         d2, n2x, n2y, n2z = wall_distance(w_kind[e2], w_params[e2], x[i, 0], x[i, 1], x[i, 2])
-        if not _wall_in_range(ri, d2, table, mi, w_mat[e2]):
+        if not _wall_in_range(models, ri, d2, table, mi, w_mat[e2]):
             continue
         face2 = _is_face_contact(w_params[e2], n2x, n2y, n2z)
         if not face and face2:
@@ -182,7 +213,7 @@ def _redundant_triangle_contact(q, i, x, ri, w_start, w_elem, w_kind, w_params, 
 def gather(x, v, w, acc, alpha, radius, mass, inertia, mat, fixed, active, table, gravity,
            start, rev_start, rev, out_f, out_c, out_m, out_a,
            w_start, w_elem, w_hist, w_kind, w_params, w_mat, w_wall,
-           rolling_model, rolling_damping, dt, kick, drift_next, x_ref, lo, hi):
+           models, dt, kick, drift_next, x_ref, lo, hi):
     """Sum forces and torques per particle, add walls, gravity and type-A rolling; kick.
 
     Writes the new accelerations ``acc``, ``alpha`` and then adds ``kick`` × them to ``v``
@@ -234,14 +265,14 @@ def gather(x, v, w, acc, alpha, radius, mass, inertia, mat, fixed, active, table
             e = w_elem[q]
             dist, wnx, wny, wnz = wall_distance(w_kind[e], w_params[e], x[i, 0], x[i, 1], x[i, 2])
             me = w_mat[e]
-            gamma = table[mi, me, T_GAMMA]
             delta = ri - dist
             touch = False
-            in_range = delta >= 0.0 or gamma > 0.0
+            pre, reach = _wall_reach(models, ri, table, mi, me)
+            in_range = delta >= -reach if reach > 0.0 else delta > 0.0
             if in_range and w_kind[e] == TRIANGLE:
                 in_range = not _redundant_triangle_contact(
                     q, i, x, ri, w_start, w_elem, w_kind, w_params, w_mat, w_wall, table,
-                    mi, dist, wnx, wny, wnz)
+                    mi, dist, wnx, wny, wnz, models)
             if in_range:
                 # normal from the particle towards the wall
                 nx = -wnx
@@ -254,25 +285,10 @@ def gather(x, v, w, acc, alpha, radius, mass, inertia, mat, fixed, active, table
                 vy = -v[i, 1] - (oz * nx - ox * nz)
                 vz = -v[i, 2] - (ox * ny - oy * nx)
                 i_roll = inertia[i] + mass[i] * ri * ri
-                ell = 0.0
-                if gamma > 0.0:
-                    ell = jkr_length(ri, table[mi, me, T_E], gamma)
-                (touch, f_n, ftx, fty, ftz, xix, xiy, xiz,
-                 mcx, mcy, mcz, mrx, mry, mrz, t_a) = contact(
-                    delta, nx, ny, nz, vx, vy, vz, w[i, 0], w[i, 1], w[i, 2],
-                    w_hist[q, 0], w_hist[q, 1], w_hist[q, 2],
-                    w_hist[q, 3], w_hist[q, 4], w_hist[q, 5],
-                    ri, mass[i], i_roll, ell,
-                    table[mi, me, T_E], table[mi, me, T_G], table[mi, me, T_BETA],
-                    table[mi, me, T_MUS], table[mi, me, T_MUR], gamma,
-                    rolling_model, rolling_damping, dt)
+                touch, f_n, ftx, fty, ftz, mcx, mcy, mcz, t_a = contact(
+                    models, table, mi, me, w_hist, q, delta, nx, ny, nz, vx, vy, vz,
+                    w[i, 0], w[i, 1], w[i, 2], ri, mass[i], i_roll, pre, dt)
                 if touch:
-                    w_hist[q, 0] = xix
-                    w_hist[q, 1] = xiy
-                    w_hist[q, 2] = xiz
-                    w_hist[q, 3] = mrx
-                    w_hist[q, 4] = mry
-                    w_hist[q, 5] = mrz
                     fx += ftx - f_n * nx
                     fy += fty - f_n * ny
                     fz += ftz - f_n * nz
@@ -324,19 +340,14 @@ def gather(x, v, w, acc, alpha, radius, mass, inertia, mat, fixed, active, table
 
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")
-def pair_lengths(pi, pj, radius, mat, table):
-    """JKR length L = (πγR*²/E*)^{1/3} of every candidate pair (0 where γ = 0), at rebuilds."""
-    ell = np.zeros(pi.shape[0])
+def pair_prepare(pi, pj, radius, mat, table, models):
+    """Per candidate pair: the normal model's constant and its reach (m), at rebuilds."""
+    pre = np.zeros((pi.shape[0], 2))
     for k in prange(pi.shape[0]):
         i = pi[k]
         j = pj[k]
-        gamma = table[mat[i], mat[j], T_GAMMA]
-        if gamma > 0.0:
-            r_eff = radius[i] * radius[j] / (radius[i] + radius[j])
-            ell[k] = jkr_length(r_eff, table[mat[i], mat[j], T_E], gamma)
-    return ell
-
-
-def material_table(n_materials: int) -> np.ndarray:
-    """An empty (undefined) material-pair table of shape (M, M, N_TABLE)."""
-    return np.zeros((n_materials, n_materials, N_TABLE))
+        r_eff = radius[i] * radius[j] / (radius[i] + radius[j])
+        c = normal_prepare(models[0], table, mat[i], mat[j], r_eff)
+        pre[k, 0] = c
+        pre[k, 1] = normal_reach(models[0], table, mat[i], mat[j], r_eff, c)
+    return pre

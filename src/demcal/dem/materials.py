@@ -64,6 +64,10 @@ class Material:
         """E = 2G(1 + ν), Pa."""
         return 2.0 * self.shear_modulus * (1.0 + self.poisson)
 
+    def rayleigh_time_step(self, radius: float) -> float:
+        """Rayleigh time step of a particle of this material and ``radius`` (m), s."""
+        return rayleigh_time_step(radius, self.density, self.shear_modulus, self.poisson)
+
 
 @dataclass(frozen=True)
 class InteractionPair:
@@ -73,28 +77,39 @@ class InteractionPair:
     ----------
     materials : tuple[str, str]
         The two material names (may be equal).
-    restitution : float
-        Coefficient of restitution e in (0, 1].
+    restitution : float or None
+        Coefficient of restitution e in (0, 1] (the ``edem`` damping; unused by
+        ``viscoelastic``, where it may be None).
     static_friction : float
         Coulomb coefficient μ_s ≥ 0.
     rolling_friction : float
-        Rolling friction coefficient μ_r ≥ 0 (dimensionless, EDEM's definition).
+        Rolling friction coefficient μ_r ≥ 0 (dimensionless, EDEM's definition; μ_roll of
+        LAMMPS's ``sds``).
     surface_energy : float
         JKR surface energy γ ≥ 0, J/m²; 0 gives Hertz.
+    eta_n0 : float, optional
+        LAMMPS's viscoelastic damping η_n0 ≥ 0, 1/(m·s): F_d = -η_n0 a m* v_n.
+    rolling_stiffness : float, optional
+        k_roll > 0 of the ``sds`` rolling model, N/m.
+    rolling_damping_coefficient : float, optional
+        γ_roll ≥ 0 of the ``sds`` rolling model, N·s/m.
     """
 
     materials: tuple[str, str]
-    restitution: float
+    restitution: float | None
     static_friction: float
     rolling_friction: float
     surface_energy: float = 0.0
+    eta_n0: float | None = None
+    rolling_stiffness: float | None = None
+    rolling_damping_coefficient: float | None = None
 
     def __post_init__(self) -> None:
         if len(self.materials) != 2:
             raise InputError(f"interaction {self.materials!r}: give exactly two material names")
         object.__setattr__(self, "materials", (str(self.materials[0]), str(self.materials[1])))
         name = "-".join(self.materials)
-        if not (0.0 < self.restitution <= 1.0):
+        if self.restitution is not None and not (0.0 < self.restitution <= 1.0):
             raise InputError(
                 f"interaction {name}: restitution must lie in (0, 1], got {self.restitution}"
             )
@@ -102,6 +117,13 @@ class InteractionPair:
             val = getattr(self, key)
             if not (math.isfinite(val) and val >= 0):
                 raise InputError(f"interaction {name}: {key} must be >= 0, got {val}")
+        for key in ("eta_n0", "rolling_damping_coefficient"):
+            val = getattr(self, key)
+            if val is not None and not (math.isfinite(val) and val >= 0):
+                raise InputError(f"interaction {name}: {key} must be >= 0, got {val}")
+        k = self.rolling_stiffness
+        if k is not None and not (math.isfinite(k) and k > 0):
+            raise InputError(f"interaction {name}: rolling_stiffness must be > 0, got {k}")
 
     @property
     def key(self) -> frozenset[str]:
@@ -169,9 +191,9 @@ def hertz_max_overlap(m_eff: float, r_eff: float, e_eff: float, speed: float) ->
 def jkr_cutoff_overlap(r_eff: float, e_eff: float, surface_energy: float) -> float:
     """JKR cut-off overlap δ_c = a_c²/R* - √(4πγa_c/E*) (≤ 0), m; 0 when γ = 0.
 
-    a_c = [9πγR*²/(2E*) (3/4 - 1/√2)]^{1/3} (DESIGN §3; EDEM's JKR V1).
+    a_c = [9πγR*²/(2E*) (3/4 - 1/√2)]^{1/3} (DESIGN §3; EDEM's JKR V1). The one
+    definition is :func:`demcal.dem.contact.jkr_cutoff` (the reach of the JKR sub-models).
     """
-    if surface_energy <= 0.0:
-        return 0.0
-    a_c = (9.0 * math.pi * surface_energy * r_eff**2 / (2.0 * e_eff) * (0.75 - 1.0 / math.sqrt(2.0))) ** (1.0 / 3.0)
-    return a_c * a_c / r_eff - math.sqrt(4.0 * math.pi * surface_energy * a_c / e_eff)
+    from demcal.dem.contact import jkr_cutoff
+
+    return float(jkr_cutoff(float(r_eff), float(e_eff), float(surface_energy)))

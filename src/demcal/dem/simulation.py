@@ -28,25 +28,19 @@ import numba
 import numpy as np
 
 from demcal.dem import io as dem_io
-from demcal.dem.contact import jkr_cutoff
-from demcal.dem.forces import (
-    N_TABLE, ROLLING_MODELS, T_BETA, T_DEFINED, T_E, T_G, T_GAMMA, T_MUR, T_MUS,
-    gather, pair_forces, pair_lengths,
-)
+from demcal.dem import slots
 from demcal.dem.integrate import drift
 from demcal.dem.materials import (
-    InteractionPair, Material, damping_beta, effective_radius, effective_shear_modulus,
-    effective_youngs_modulus, hertz_contact_time, rayleigh_time_step,
+    InteractionPair, Material, effective_radius, effective_shear_modulus,
+    effective_youngs_modulus,
 )
-from demcal.dem.neighbors import (
-    N_HISTORY, build_pairs, build_wall_pairs, grid_for, reverse_index,
-)
+from demcal.dem.neighbors import build_pairs, build_wall_pairs, grid_for, reverse_index
 from demcal.dem.walls import WallArrays, pack_walls
 from demcal.errors import InputError, SimulationError
 
 __all__ = ["ParticleSet", "RunResult", "Simulation"]
 
-CHECKPOINT_VERSION = 1
+CHECKPOINT_VERSION = 2
 #: With cell ordering, the particles are re-sorted at every SORT_EVERY-th neighbour rebuild.
 SORT_EVERY = 20
 #: Per-particle state arrays (permuted together when the particles are re-sorted).
@@ -114,8 +108,15 @@ class Simulation:
     dt_rayleigh_fraction : float
         Used when ``dt`` is None: dt = fraction × Rayleigh step (default 0.1).
     gravity : (3,) m/s²
-    rolling_model : "A" or "C"
-        EDEM's standard rolling friction (type A) or the EPSD model (type C).
+    rolling_model : "A" or "C", optional
+        EDEM's standard rolling friction (type A, the default) or the EPSD model (type C);
+        the rolling slot of ``contact``.
+    contact : ContactModel or str, optional
+        The sub-model of each slot (:class:`demcal.dem.slots.ContactModel`) or a preset
+        name (``"edem"``, the default, or ``"lammps_jkr"``).
+    registry : Registry, optional
+        The sub-models to choose from (default: :data:`demcal.dem.submodels.registry.REGISTRY`;
+        another registry's kernels are compiled for it at first use).
     domain_min, domain_max : (3,) m, optional
         Particles leaving this box are removed (and counted).
     skin : float, optional
@@ -138,10 +139,12 @@ class Simulation:
     def __init__(self, materials: Sequence[Material], interactions: Sequence[InteractionPair],
                  particles: ParticleSet, walls: Sequence = (), *,
                  dt: float | None = None, dt_rayleigh_fraction: float = 0.1,
-                 gravity=(0.0, 0.0, -9.81), rolling_model: str = "A",
+                 gravity=(0.0, 0.0, -9.81), rolling_model: str | None = None,
                  domain_min=None, domain_max=None, skin: float | None = None,
                  rolling_damping: float = 0.3, max_impact_speed: float | None = None,
-                 speed_limit: float | None = None, cell_order: bool | None = None):
+                 speed_limit: float | None = None, cell_order: bool | None = None,
+                 contact: "slots.ContactModel | str | None" = None,
+                 registry: "slots.Registry | None" = None):
         self.materials = list(materials)
         self.interactions = list(interactions)
         names = [m.name for m in self.materials]
@@ -154,9 +157,9 @@ class Simulation:
             dup = next(n for n in names if names.count(n) > 1)
             raise InputError(f"material {dup!r} defined twice")
         self._mat_index = {n: k for k, n in enumerate(names)}
-        if rolling_model not in ROLLING_MODELS:
+        if rolling_model is not None and rolling_model not in ("A", "C"):
             raise InputError(f"rolling_model must be 'A' or 'C', got {rolling_model!r}")
-        self.rolling_model = rolling_model
+        self._set_contact(contact, rolling_model, registry)
         if not (math.isfinite(rolling_damping) and rolling_damping >= 0):
             raise InputError(f"rolling_damping must be >= 0, got {rolling_damping}")
         self.rolling_damping = float(rolling_damping)
@@ -210,13 +213,12 @@ class Simulation:
         wmats = sorted(set(wa.material.tolist()))
         for a_i, a in enumerate(pmats):
             for b in pmats[a_i:] + wmats:
-                if table[a, b, T_DEFINED] == 0.0:
+                if table[a, b, slots.C_DEFINED] == 0.0:
                     raise InputError(
                         f"missing interaction pair [{names[a]!r}, {names[b]!r}]")
 
         # time step
-        t_r = min(rayleigh_time_step(float(rad[mat == m].min()), self.materials[m].density,
-                                     self.materials[m].shear_modulus, self.materials[m].poisson)
+        t_r = min(self.materials[m].rayleigh_time_step(float(rad[mat == m].min()))
                   for m in pmats)
         self.rayleigh_time_step = t_r
         if dt is None:
@@ -265,9 +267,25 @@ class Simulation:
             self._forces(first=True)
 
     # ------------------------------------------------------------------ construction
+    def _set_contact(self, contact, rolling_model, registry) -> None:
+        """Choose the sub-models; ``rolling_model`` is the older spelling of the rolling slot."""
+        if registry is None:
+            from demcal.dem.submodels.registry import REGISTRY as registry
+        self.registry = registry
+        if isinstance(contact, slots.ContactModel):
+            if rolling_model is not None and rolling_model != contact.rolling:
+                raise InputError(f"rolling_model = {rolling_model!r} contradicts the contact "
+                                 f"model's rolling = {contact.rolling!r}")
+            chosen = contact
+        else:
+            chosen = slots.contact_model(contact, rolling_model=rolling_model)
+        chosen.ids(registry)                 # unknown names are errors here
+        self.contact = chosen
+        self.rolling_model = chosen.rolling
+
     def _build_table(self) -> np.ndarray:
-        m = len(self.materials)
-        table = np.zeros((m, m, N_TABLE))
+        seen: set[tuple[int, int]] = set()
+        pairs = []
         for ip in self.interactions:
             if not isinstance(ip, InteractionPair):
                 raise InputError(f"interaction is not an InteractionPair: {ip!r}")
@@ -276,20 +294,15 @@ class Simulation:
                 if nm not in self._mat_index:
                     raise InputError(f"interaction {a_name}-{b_name}: unknown material {nm!r}")
             a, b = self._mat_index[a_name], self._mat_index[b_name]
-            if table[a, b, T_DEFINED]:
+            if (a, b) in seen:
                 raise InputError(f"interaction pair [{a_name!r}, {b_name!r}] given twice")
+            seen |= {(a, b), (b, a)}
             ma, mb = self.materials[a], self.materials[b]
-            row = np.zeros(N_TABLE)
-            row[T_E] = effective_youngs_modulus(ma, mb)
-            row[T_G] = effective_shear_modulus(ma, mb)
-            row[T_BETA] = damping_beta(ip.restitution)
-            row[T_MUS] = ip.static_friction
-            row[T_MUR] = ip.rolling_friction
-            row[T_GAMMA] = ip.surface_energy
-            row[T_DEFINED] = 1.0
-            table[a, b] = row
-            table[b, a] = row
-        return table
+            values = {**asdict(ip), "rolling_damping": self.rolling_damping,
+                      "_name": f"{a_name}-{b_name}"}
+            pairs.append((a, b, effective_youngs_modulus(ma, mb), effective_shear_modulus(ma, mb),
+                          values))
+        return slots.fill_table(self.registry, self.contact, len(self.materials), pairs)
 
     def _init_common(self, state, table, wa: WallArrays, *, dt, skin, domain_lo, domain_hi,
                      speed_limit, cell_order):
@@ -319,27 +332,23 @@ class Simulation:
         self.n_removed = 0
         self.n_rebuilds = 0
         self.last_checkpoint: Path | None = None
-        # largest JKR reach |δ_c| over the pairs that can occur (R* <= largest radius)
+        # largest reach beyond touch over the pairs that can occur (R* <= largest radius)
         r_max = float(self._radius.max())
-        reach = 0.0
-        mm = table.shape[0]
-        for a in range(mm):
-            for b in range(mm):
-                if table[a, b, T_DEFINED] and table[a, b, T_GAMMA] > 0:
-                    reach = max(reach, -jkr_cutoff(r_max, table[a, b, T_E], table[a, b, T_GAMMA]))
-        self.jkr_reach = reach
-        self._reach = reach + self.skin
+        self._kernels = slots.kernels_for(self.registry)
+        self._models = self.contact.ids(self.registry)
+        self._hist_flip = self.registry.history_flip(self.contact)
+        self.contact_reach = slots.largest_reach(self.registry, self.contact, table, r_max)
+        self._reach = self.contact_reach + self.skin
         self._cell_min = 2.0 * r_max + self._reach
         # empty neighbour lists
         self._start = np.zeros(n + 1, np.int64)
         self._pi = np.zeros(0, np.int64)
         self._pj = np.zeros(0, np.int64)
-        self._hist = np.zeros((0, N_HISTORY))
+        self._hist = np.zeros((0, self.registry.n_history))
         self._wstart = np.zeros(n + 1, np.int64)
         self._welem = np.zeros(0, np.int64)
-        self._whist = np.zeros((0, N_HISTORY))
+        self._whist = np.zeros((0, self.registry.n_history))
         self._x_ref = self._x.copy()
-        self._rolling_id = ROLLING_MODELS[self.rolling_model]
         self._pending = None          # drift results of a fused step not yet taken
 
     def _check_fixed_overlaps(self) -> None:
@@ -366,19 +375,21 @@ class Simulation:
         if max_impact_speed <= 0:
             return
         worst = math.inf
+        # the normal sub-model's estimate (Hertz unless it declares its own)
+        contact_time = slots.hertz_contact_time_of(self.registry.get("normal", self.contact.normal))
         for m in set(self._mat.tolist()):
             sel = self._mat == m
             r = float(self._radius[sel].min())
             mass = float(self._mass[sel][np.argmin(self._radius[sel])])
             for b in range(self._table.shape[0]):
-                if not self._table[m, b, T_DEFINED]:
+                if not self._table[m, b, slots.C_DEFINED]:
                     continue
-                e_eff = self._table[m, b, T_E]
+                e_eff = self._table[m, b, slots.C_E]
                 # particle-particle (two of the smallest) and particle-wall
                 worst = min(worst,
-                            hertz_contact_time(mass / 2, effective_radius(r, r), e_eff,
-                                               max_impact_speed),
-                            hertz_contact_time(mass, r, e_eff, max_impact_speed))
+                            contact_time(mass / 2, effective_radius(r, r), e_eff,
+                                         max_impact_speed),
+                            contact_time(mass, r, e_eff, max_impact_speed))
         self.min_contact_time = worst
         if self.dt > worst / 10.0:
             self.contact_time_note = (
@@ -418,7 +429,7 @@ class Simulation:
         hist = self._hist.copy()
         swap = a > b
         a[swap], b[swap] = b[swap], a[swap]
-        hist[swap] *= -1.0
+        hist[swap] *= self._hist_flip
         order = np.lexsort((b, a))
         self._pi, self._pj, self._hist = a[order], b[order], hist[order]
         self._start = np.concatenate(([0], np.cumsum(np.bincount(self._pi, minlength=n))))
@@ -437,7 +448,8 @@ class Simulation:
                                           self._reach, self._start, self._pj, self._hist)
         self._start, self._pi, self._pj, self._hist = start, pi, pj, hist
         self._rev_start, self._rev = reverse_index(self._x.shape[0], pj)
-        self._ell = pair_lengths(pi, pj, self._radius, self._mat, self._table)
+        self._pre = self._kernels.pair_prepare(pi, pj, self._radius, self._mat, self._table,
+                                               self._models)
         p = len(pi)
         self._pf = np.zeros((p, 3))
         self._pc = np.zeros((p, 3))
@@ -453,17 +465,17 @@ class Simulation:
     def _forces(self, first: bool = False, drift_next: bool = False):
         dt_hist = 0.0 if first else self.dt
         kick = 0.0 if first else 0.5 * self.dt
-        pair_forces(self._x, self._v, self._w, self._radius, self._mass, self._inertia,
-                    self._mat, self._table, self._pi, self._pj, self._ell, self._hist,
-                    self._pf, self._pc, self._pm, self._pa,
-                    self._rolling_id, self.rolling_damping, dt_hist)
+        k = self._kernels
+        k.pair_forces(self._x, self._v, self._w, self._radius, self._mass, self._inertia,
+                      self._mat, self._table, self._pi, self._pj, self._pre, self._hist,
+                      self._pf, self._pc, self._pm, self._pa, self._models, dt_hist)
         wa = self._wa
-        return gather(
+        return k.gather(
             self._x, self._v, self._w, self._acc, self._alpha, self._radius, self._mass,
             self._inertia, self._mat, self._fixed, self._active, self._table, self.gravity,
             self._start, self._rev_start, self._rev, self._pf, self._pc, self._pm, self._pa,
             self._wstart, self._welem, self._whist, wa.kind, wa.params, wa.material, wa.wall,
-            self._rolling_id, self.rolling_damping, self.dt if not first else 0.0, kick,
+            self._models, self.dt if not first else 0.0, kick,
             drift_next, self._x_ref, self._domain_lo, self._domain_hi)
 
     def _blowup(self, what: str) -> SimulationError:
@@ -648,6 +660,7 @@ class Simulation:
         if out_path is not None:
             info = asdict(result)
             info.update(dt=self.dt, rolling_model=self.rolling_model,
+                        contact=asdict(self.contact),
                         rayleigh_time_step=self.rayleigh_time_step,
                         total_steps=self.step_count, neighbor_rebuilds=self.n_rebuilds,
                         kinetic_energy_j=self.kinetic_energy(),
@@ -675,6 +688,7 @@ class Simulation:
             "materials": [asdict(m) for m in self.materials],
             "interactions": [asdict(ip) for ip in self.interactions],
             "dt": self.dt, "skin": self.skin, "rolling_model": self.rolling_model,
+            "contact": asdict(self.contact),
             "rolling_damping": self.rolling_damping, "speed_limit": self.speed_limit,
             "cell_order": self.cell_order,
             "pending": None if self._pending is None else [float(self._pending[0]),
@@ -693,14 +707,15 @@ class Simulation:
         """Rebuild a simulation from :meth:`save_checkpoint`; it continues identically."""
         arrays, meta = dem_io.load_checkpoint(path)
         if meta.get("version") != CHECKPOINT_VERSION:
-            raise InputError(f"{path}: unsupported checkpoint version {meta.get('version')!r}")
+            raise InputError(f"{path}: unsupported checkpoint version {meta.get('version')!r} "
+                             f"(this demcal writes version {CHECKPOINT_VERSION}; rerun the run)")
         self = cls.__new__(cls)
         self.materials = [Material(**m) for m in meta["materials"]]
         self.interactions = [InteractionPair(**{**ip, "materials": tuple(ip["materials"])})
                              for ip in meta["interactions"]]
         self._mat_index = {m.name: k for k, m in enumerate(self.materials)}
-        self.rolling_model = meta["rolling_model"]
         self.rolling_damping = float(meta["rolling_damping"])
+        self._set_contact(slots.ContactModel(**meta["contact"]), None, None)
         self.gravity = arrays["gravity"]
         self._walls = []
         wa = WallArrays(kind=arrays["wall_kind"], params=arrays["wall_params"],
@@ -729,7 +744,8 @@ class Simulation:
         self._whist = np.ascontiguousarray(arrays["whist"])
         self._rev_start, self._rev = reverse_index(self._x.shape[0], self._pj)
         with self._threads(None):
-            self._ell = pair_lengths(self._pi, self._pj, self._radius, self._mat, self._table)
+            self._pre = self._kernels.pair_prepare(self._pi, self._pj, self._radius, self._mat,
+                                                   self._table, self._models)
         p = len(self._pi)
         self._pf = np.zeros((p, 3))
         self._pc = np.zeros((p, 3))
