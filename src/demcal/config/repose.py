@@ -26,27 +26,15 @@ from pydantic import Field, model_validator
 from pydantic import ValidationError
 
 from demcal.config.base import StrictModel, format_validation_error, read_toml
+from demcal.config.materials import ContactSpec, InteractionProperties, MaterialSpec
 from demcal.errors import InputError
 
 PRESETS_NAMES = ("quick", "paper")
 
 
-class MaterialConfig(StrictModel):
-    """A solid's elastic constants: density ρ (kg/m³), shear modulus G (Pa), Poisson ν."""
-
-    name: str
-    density: float = Field(gt=0)
-    shear_modulus: float = Field(gt=0)
-    poisson: float = Field(gt=-1.0, lt=0.5)
-
-
-class InteractionConfig(StrictModel):
-    """One contact pair's coefficients (EDEM Hertz-Mindlin + JKR, DESIGN §3)."""
-
-    restitution: float = Field(gt=0, le=1)
-    static_friction: float = Field(ge=0)
-    rolling_friction: float = Field(ge=0)
-    surface_energy: float = Field(default=0.0, ge=0)  # J/m^2
+#: The shared schema (:mod:`demcal.config.materials`) under this module's older names.
+MaterialConfig = MaterialSpec
+InteractionConfig = InteractionProperties
 
 
 class FunnelConfig(StrictModel):
@@ -195,9 +183,22 @@ class ReposeConfig(StrictModel):
     )
     run: RunConfig = Field(default_factory=RunConfig)
     measurement: MeasurementConfig = Field(default_factory=MeasurementConfig)
+    contact: ContactSpec = Field(default_factory=ContactSpec)
 
     @model_validator(mode="after")
     def _instrument(self) -> "ReposeConfig":
+        from demcal.dem.slots import required_keys
+        from demcal.dem.submodels.registry import REGISTRY
+
+        try:
+            chosen = self.contact_model()
+        except InputError as exc:
+            raise ValueError(str(exc)) from None
+        for table in ("particle_particle", "particle_steel"):
+            for model, key in required_keys(REGISTRY, chosen):
+                if getattr(getattr(self, table), key) is None:
+                    raise ValueError(f"{table}.{key} is missing (the {model.slot} model "
+                                     f"{model.name!r} needs it)")
         if self.material.name == self.steel.name:
             raise ValueError(f"material and steel need different names (both '{self.steel.name}')")
         d4 = 4 * 2 * self.particles.radius_mean
@@ -211,6 +212,21 @@ class ReposeConfig(StrictModel):
         if self.funnel.outlet_height <= 2 * self.particles.radius_max:
             raise ValueError("funnel.outlet_height must exceed one particle diameter")
         return self
+
+
+    def contact_model(self):
+        """The engine's :class:`~demcal.dem.slots.ContactModel` (``[contact]`` and
+        ``run.rolling_model``)."""
+        return self.contact.to_engine(rolling_model=self.run.rolling_model)
+
+    def engine_materials(self):
+        """``(materials, interactions)`` for the engine: the particles' material and steel,
+        and the particle-particle and particle-steel pairs."""
+        mat, steel = self.material, self.steel
+        materials = [mat.to_engine(), steel.to_engine()]
+        interactions = [self.particle_particle.to_engine((mat.name, mat.name)),
+                        self.particle_steel.to_engine((mat.name, steel.name))]
+        return materials, interactions
 
 
 # Presets: partial tables laid over the model defaults (which are the study's instrument).
@@ -335,7 +351,4 @@ def load_repose_config(
 
 def rayleigh_step_estimate(cfg: ReposeConfig) -> float:
     """Rayleigh step of the smallest particle, T_R = πR√(ρ/G)/(0.1631ν + 0.8766) (s)."""
-    m = cfg.material
-    return math.pi * cfg.particles.radius_min * math.sqrt(m.density / m.shear_modulus) / (
-        0.1631 * m.poisson + 0.8766
-    )
+    return cfg.material.to_engine().rayleigh_time_step(cfg.particles.radius_min)

@@ -18,12 +18,14 @@ import numpy as np
 from pydantic import Field, PrivateAttr, model_validator
 
 from demcal.config.base import StrictModel, read_toml, validate
+from demcal.config.materials import ContactSpec, InteractionProperties, MaterialSpec
 from demcal.errors import InputError
 
 __all__ = [
     "SimulationSettings",
     "MaterialSpec",
     "InteractionSpec",
+    "ContactSpec",
     "ParticleSpec",
     "LatticeSpec",
     "PlaneSpec",
@@ -48,7 +50,10 @@ FiniteVec3 = tuple[Finite, Finite, Finite]
 
 
 class SimulationSettings(StrictModel):
-    """``[simulation]``: time stepping, duration, gravity, output, rolling model, domain."""
+    """``[simulation]``: time stepping, duration, gravity, output, rolling model, domain.
+
+    ``rolling_model`` is the older way to pick the rolling slot of ``[contact]``.
+    """
 
     t_end: PositiveFloat
     dt: PositiveFloat | None = None
@@ -84,23 +89,10 @@ class SimulationSettings(StrictModel):
         return self.t_end / 100.0 if self.output_every is None else self.output_every
 
 
-class MaterialSpec(StrictModel):
-    """``[[materials]]``: name, density (kg/m³), shear modulus (Pa), Poisson ratio."""
-
-    name: Annotated[str, Field(min_length=1)]
-    density: PositiveFloat
-    shear_modulus: PositiveFloat
-    poisson: Annotated[float, Field(gt=-1.0, lt=0.5)]
-
-
-class InteractionSpec(StrictModel):
+class InteractionSpec(InteractionProperties):
     """``[[interactions]]``: the contact properties of one (order-free) pair of materials."""
 
     pair: tuple[str, str]
-    restitution: Annotated[float, Field(gt=0, le=1)]
-    static_friction: NonNegFloat
-    rolling_friction: NonNegFloat
-    surface_energy: NonNegFloat = 0.0
 
 
 class ParticleSpec(StrictModel):
@@ -214,6 +206,7 @@ class Scene(StrictModel):
     """A whole scene file; :func:`load_scene` also checks what one table cannot check alone."""
 
     simulation: SimulationSettings
+    contact: ContactSpec = Field(default_factory=ContactSpec)
     materials: Annotated[list[MaterialSpec], Field(min_length=1)]
     interactions: list[InteractionSpec] = []
     particles: list[ParticleSpec] = []
@@ -310,6 +303,21 @@ def _check_scene(scene: Scene) -> None:
             f"{', '.join(missing)} (every particle-particle and particle-wall pair needs one)"
         )
 
+    # The contact model, and the interaction keys its sub-models need.
+    from demcal.dem.slots import required_keys
+    from demcal.dem.submodels.registry import REGISTRY
+
+    try:
+        chosen = scene.contact.to_engine(rolling_model=scene.simulation.rolling_model)
+    except InputError as exc:
+        raise InputError(f"{src}: {exc}") from None
+    for i, it in enumerate(scene.interactions):
+        for model, key in required_keys(REGISTRY, chosen):
+            if getattr(it, key) is None:
+                raise InputError(
+                    f"{src}: interactions.{i} ({_pair_name(frozenset(it.pair))}): missing key "
+                    f"{key} (the {model.slot} model {model.name!r} needs it)")
+
     # Walls: build them now so that bad geometry fails here, with the wall's key path.
     build_walls(scene)
 
@@ -347,8 +355,6 @@ def _check_scene(scene: Scene) -> None:
 
 def _rayleigh_step(scene: Scene) -> tuple[float, str]:
     """Smallest Rayleigh time step over the particles (s) and a label naming where it is."""
-    from demcal.dem.materials import rayleigh_time_step
-
     mats = {m.name: m for m in scene.materials}
     r_min: dict[str, float] = {}
     for s in scene.particles:
@@ -358,8 +364,7 @@ def _rayleigh_step(scene: Scene) -> tuple[float, str]:
         r_min[lat.material] = min(r_min.get(lat.material, math.inf), r)
     best = (math.inf, "")
     for name, r in r_min.items():
-        m = mats[name]
-        t = rayleigh_time_step(r, m.density, m.shear_modulus, m.poisson)
+        t = mats[name].to_engine().rayleigh_time_step(r)
         if t < best[0]:
             best = (t, f"material {name!r}, radius {r:.3g} m")
     return best
@@ -448,25 +453,16 @@ def build_walls(scene: Scene) -> list:
 
 def build_simulation(scene: Scene):
     """An engine :class:`~demcal.dem.simulation.Simulation` of the scene (time 0)."""
-    from demcal.dem.materials import InteractionPair, Material
     from demcal.dem.simulation import Simulation
 
     sim = scene.simulation
-    materials = [
-        Material(m.name, m.density, m.shear_modulus, m.poisson) for m in scene.materials
-    ]
-    interactions = [
-        InteractionPair(
-            tuple(it.pair), it.restitution, it.static_friction, it.rolling_friction,
-            it.surface_energy,
-        )
-        for it in scene.interactions
-    ]
+    materials = [m.to_engine() for m in scene.materials]
+    interactions = [it.to_engine(it.pair) for it in scene.interactions]
     kwargs = dict(
         dt=sim.dt,
         dt_rayleigh_fraction=sim.fraction,
         gravity=sim.gravity,
-        rolling_model=sim.rolling_model,
+        contact=scene.contact.to_engine(rolling_model=sim.rolling_model),
     )
     if sim.domain_min is not None:
         kwargs.update(domain_min=sim.domain_min, domain_max=sim.domain_max)

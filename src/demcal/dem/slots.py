@@ -73,6 +73,7 @@ class Param:
     column: str | None = None
     convert: Callable[[float], float] | None = None
     doc: str = ""
+    option: bool = False        # a run option of the Simulation, not an interaction key
 
     @property
     def col(self) -> str:
@@ -231,8 +232,10 @@ def contact_model(preset: str | None = None, *, rolling_model: str | None = None
     """The :class:`ContactModel` of a ``[contact]`` table.
 
     ``preset`` gives all slots (default ``edem``); ``slots`` (``normal=...``) override it
-    one by one. ``rolling_model`` is the older ``[simulation] rolling_model`` key ("A" or
-    "C"): it sets the rolling slot unless ``rolling`` is given too and differs.
+    one by one. ``rolling_model`` is the older ``[simulation] rolling_model`` key ("A",
+    its default, or "C"): it sets the rolling slot when neither ``preset`` nor ``rolling``
+    does; when they do, they win, and a ``rolling_model = "C"`` that contradicts them is an
+    error.
     """
     name = preset or "edem"
     if name not in PRESETS:
@@ -243,17 +246,23 @@ def contact_model(preset: str | None = None, *, rolling_model: str | None = None
         if k not in SLOTS:
             raise InputError(f"contact: unknown slot {k!r} (slots: {', '.join(SLOTS)})")
     if rolling_model is not None:
-        if "rolling" in over and over["rolling"] != rolling_model:
-            raise InputError(f"contact: rolling = {over['rolling']!r} contradicts "
-                             f"rolling_model = {rolling_model!r}; give one of them")
-        if preset is not None and "rolling" not in over and rolling_model != chosen.rolling:
-            raise InputError(f"contact: preset {preset!r} uses rolling {chosen.rolling!r}; "
-                             f"rolling_model = {rolling_model!r} contradicts it")
-        over.setdefault("rolling", rolling_model)
+        if preset is None and "rolling" not in over:
+            over["rolling"] = rolling_model
+        else:
+            rolling = over.get("rolling", chosen.rolling)
+            if rolling_model != "A" and rolling_model != rolling:
+                raise InputError(
+                    f"contact: rolling_model = {rolling_model!r} contradicts the contact "
+                    f"model's rolling = {rolling!r}; give one of them")
     return ContactModel(**{**chosen.__dict__, **over})
 
 
 # --------------------------------------------------------------------------- table
+
+
+def required_keys(registry: Registry, chosen: ContactModel) -> list[tuple[SubModel, str]]:
+    """The interaction keys the chosen sub-models read, with the sub-model reading each."""
+    return [(m, p.name) for m in chosen.sub_models(registry) for p in m.params if not p.option]
 
 
 def fill_table(registry: Registry, chosen: ContactModel, n_materials: int,

@@ -140,11 +140,8 @@ def domain_box(cfg: ReposeConfig, top_z: float) -> tuple[tuple[float, float, flo
 
 def time_step(cfg: ReposeConfig, radii: np.ndarray) -> float:
     """dt = ``run.dt_rayleigh_fraction`` × Rayleigh step of the smallest sphere (s)."""
-    from demcal.dem.materials import rayleigh_time_step
-
-    m = cfg.material
-    return cfg.run.dt_rayleigh_fraction * rayleigh_time_step(float(np.min(radii)), m.density,
-                                                             m.shear_modulus, m.poisson)
+    return cfg.run.dt_rayleigh_fraction * cfg.material.to_engine().rayleigh_time_step(
+        float(np.min(radii)))
 
 
 def make_simulation(cfg: ReposeConfig, position, radius, velocity=None, angular_velocity=None, *,
@@ -152,19 +149,10 @@ def make_simulation(cfg: ReposeConfig, position, radius, velocity=None, angular_
     """A :class:`demcal.dem.Simulation` of the instrument with these spheres (t = 0)."""
     import warnings
 
-    from demcal.dem.materials import InteractionPair, Material
     from demcal.dem.simulation import ParticleSet, Simulation
 
-    mat, steel = cfg.material, cfg.steel
-    materials = [Material(name=m.name, density=m.density, shear_modulus=m.shear_modulus, poisson=m.poisson)
-                 for m in (mat, steel)]
-    interactions = [
-        InteractionPair(materials=(mat.name, other), restitution=c.restitution,
-                        static_friction=c.static_friction, rolling_friction=c.rolling_friction,
-                        surface_energy=c.surface_energy)
-        for other, c in ((mat.name, cfg.particle_particle), (steel.name, cfg.particle_steel))
-    ]
-    particles = ParticleSet(position=position, radius=radius, material=mat.name,
+    materials, interactions = cfg.engine_materials()
+    particles = ParticleSet(position=position, radius=radius, material=cfg.material.name,
                             velocity=velocity, angular_velocity=angular_velocity)
     lo, hi = domain_box(cfg, top_z)
     # impact speed for the engine's contact-time check: free fall from the top of the box
@@ -172,7 +160,7 @@ def make_simulation(cfg: ReposeConfig, position, radius, velocity=None, angular_
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         sim = Simulation(materials, interactions, particles, build_walls(cfg), dt=dt,
-                         rolling_model=cfg.run.rolling_model, domain_min=lo, domain_max=hi,
+                         contact=cfg.contact_model(), domain_min=lo, domain_max=hi,
                          max_impact_speed=v_max)
     sim.repose_warnings = [str(w.message) for w in caught]
     return sim
@@ -607,7 +595,7 @@ def run_repose(config: ReposeConfig, out_dir, progress: bool = False) -> ReposeR
         "engine_wall_time_s": pour.engine_wall_time_s,
         "engine_runs": pour.engine_runs,
         "seed": res.seed,
-        "rolling_model": cfg.run.rolling_model,
+        "rolling_model": cfg.contact_model().rolling,
         "code_version": demcal.__version__,
         "config": cfg.model_dump(),
         "kinetic_energy_history": pour.kinetic_energy_history,

@@ -14,7 +14,7 @@ from demcal.dem.slots import Param, SubModel
 
 MODEL = SubModel("rolling", "C", __name__,
                  params=(Param("rolling_friction", doc="rolling friction μ_r"),
-                         Param("rolling_damping", doc="viscous damping ratio η_r (run option)")),
+                         Param("rolling_damping", doc="viscous damping ratio η_r", option=True)),
                  history=(-1.0, -1.0, -1.0), needs_inertia=True,
                  doc="EDEM type C (EPSD): spring-dashpot with a plastic cap")
 
