@@ -25,6 +25,7 @@ Contacts per particle are counted the same way for both engines from the final p
 ``compute contact/atom``.
 
     python benchmarks/bench_engine.py [--steps 1000] [--skip-lammps]
+    python benchmarks/bench_engine.py --baseline /tmp/base --repeat 3   # speed vs a checkout
 
 LAMMPS: ``pip install lammps mpich`` (``pip install demcal[lammps]``); the venv's ``lib/``
 must be on ``LD_LIBRARY_PATH`` (the script sets it for the child process).
@@ -290,6 +291,60 @@ def table(rows):
     return "\n".join([head, *body])
 
 
+def compare_with_baseline(baseline: Path, repeat: int, steps: int, threads: int,
+                          write: bool) -> None:
+    """demcal of this checkout against another checkout's (e.g. ``git worktree add
+    /tmp/base main``), default law (rolling type A), alternating runs; medians.
+
+    Each run is a fresh ``bench_engine.py --skip-lammps --rolling A --no-write`` process
+    of its own checkout (each imports its own ``src/``), so both pay the same start-up and
+    the alternation spreads the machine's load over both.
+    """
+    scripts = {"baseline": baseline / "benchmarks" / "bench_engine.py",
+               "this checkout": HERE / "bench_engine.py"}
+    for name, path in scripts.items():
+        if not path.is_file():
+            sys.exit(f"error: {path}: no bench_engine.py in the {name}")
+    pps: dict[str, list[float]] = {k: [] for k in scripts}
+    loads = []
+    for rep in range(repeat):
+        for name, path in scripts.items():
+            proc = subprocess.run(
+                [sys.executable, str(path), "--skip-lammps", "--rolling", "A", "--no-write",
+                 "--steps", str(steps), "--threads", str(threads)],
+                capture_output=True, text=True, timeout=3600)
+            m = re.search(r"demcal \(rolling type A[^)]*\): ([0-9.eE+]+) particle-steps/s",
+                          proc.stdout)
+            if proc.returncode != 0 or m is None:
+                sys.exit(f"error: {name} run failed: {(proc.stderr or proc.stdout)[-400:]}")
+            pps[name].append(float(m.group(1)))
+            loads.append(os.getloadavg()[0])
+            print(f"run {rep + 1} {name}: {pps[name][-1]:.4g} particle-steps/s "
+                  f"(load {loads[-1]:.1f})", flush=True)
+    med = {k: float(np.median(v)) for k, v in pps.items()}
+    ratio = med["this checkout"] / med["baseline"]
+    print(f"median: baseline {med['baseline']:.4g}, this checkout {med['this checkout']:.4g} "
+          f"particle-steps/s; ratio {ratio:.3f}")
+    if write:
+        stamp = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+        text = "\n".join([
+            f"Run {stamp}: `python benchmarks/bench_engine.py --baseline {baseline} --repeat "
+            f"{repeat} --steps {steps}`; default law (EDEM JKR V1, rolling type A), "
+            f"{threads} numba threads, runs alternating baseline / this checkout; load "
+            f"average {min(loads):.1f}-{max(loads):.1f} during the runs "
+            + ("(above the core count: a loaded machine, figures are noisy)."
+               if max(loads) > (os.cpu_count() or 1) else "."),
+            "",
+            "| checkout | particle-steps/s (each run) | median |", "|---|---|---:|",
+            *[f"| {k} | {', '.join(f'{x:.4g}' for x in v)} | {med[k]:.4g} |"
+              for k, v in pps.items()],
+            "",
+            f"Ratio this checkout / baseline (medians): **{ratio:.3f}**.",
+        ])
+        update_section("bench_engine.py --baseline", text)
+        print(f"wrote the 'bench_engine.py --baseline' section of {RESULTS}")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--packing", type=Path, default=PACKING)
@@ -300,7 +355,14 @@ def main():
     ap.add_argument("--rolling", choices=["A", "C", "both"], default="both")
     ap.add_argument("--skip-lammps", action="store_true")
     ap.add_argument("--no-write", action="store_true", help="do not update RESULTS.md")
+    ap.add_argument("--baseline", type=Path, default=None,
+                    help="another checkout to compare demcal's speed with (default law)")
+    ap.add_argument("--repeat", type=int, default=3, help="runs per checkout with --baseline")
     args = ap.parse_args()
+    if args.baseline is not None:
+        compare_with_baseline(args.baseline.resolve(), args.repeat, args.steps, args.threads,
+                              not args.no_write)
+        return
 
     if not args.packing.is_file():
         sys.exit(f"error: {args.packing}: no packing; run benchmarks/make_packing.py first")

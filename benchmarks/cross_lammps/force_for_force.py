@@ -136,7 +136,7 @@ def _decompose(path: Path_, f_i: np.ndarray, t_i: np.ndarray, arm: np.ndarray):
 # --------------------------------------------------------------------------- demcal
 
 
-def run_demcal(path: Path_, law: Law) -> dict:
+def run_demcal(path: Path_, law: Law, contact="lammps_jkr") -> dict:
     """Force, tangential force and rolling torque on i per step, from demcal's engine."""
     from demcal.dem.materials import InteractionPair, Material
     from demcal.dem.simulation import ParticleSet, Simulation
@@ -158,9 +158,11 @@ def run_demcal(path: Path_, law: Law) -> dict:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         sim = Simulation([mat], [pair], parts, walls, dt=path.dt, gravity=(0.0, 0.0, 0.0),
-                         contact="lammps_jkr", skin=0.2e-3)
+                         contact=contact, skin=0.2e-3)
     f_i = np.zeros((path.steps, 3))
     t_i = np.zeros((path.steps, 3))
+    threads = sim._threads(1)
+    threads.__enter__()
     for s in range(path.steps):
         sim._x[0] = path.x_i[s]
         sim._v[0] = path.v_i[s]
@@ -176,6 +178,7 @@ def run_demcal(path: Path_, law: Law) -> dict:
         else:
             f_i[s] = sim._pf[0]
             t_i[s] = path.r_i * sim._pc[0] + sim._pm[0]
+    threads.__exit__(None, None, None)
     fn, ft, mr = _decompose(path, f_i, t_i, np.full(path.steps, path.r_i))
     return {"fn": fn, "ft": ft, "mr": mr}
 
@@ -257,7 +260,14 @@ def compare(path: Path_, ours: dict, ref: dict) -> dict:
 
 
 def force_for_force(law: Law | None = None) -> dict:
-    """Run both paths in both engines; the comparison per path."""
+    """Run both paths in both engines; the comparison per path.
+
+    ``control``: the sphere-sphere path with demcal's EDEM friction limit and tangential
+    spring in place of LAMMPS's (everything else ``lammps_jkr``) — the comparison must see
+    that difference, or it would prove nothing.
+    """
+    from demcal.dem.slots import PRESETS
+
     law = law or Law()
     report = {"law": law.__dict__, "paths": {}}
     for kind in ("sphere-sphere", "sphere-plane"):
@@ -266,6 +276,12 @@ def force_for_force(law: Law | None = None) -> dict:
         ours = run_demcal(path, law)
         report["lammps_version"] = ref["version"]
         report["paths"][kind] = compare(path, ours, ref)
+        if kind == "sphere-sphere":
+            edem_limits = PRESETS["lammps_jkr"].__class__(
+                **{**PRESETS["lammps_jkr"].__dict__, "friction_limit": "repulsive",
+                   "tangential": "mindlin"})
+            other = compare(path, run_demcal(path, law, edem_limits), ref)
+            report["control"] = {k: other[k]["max_rel"] for k in ("fn", "ft", "mr")}
     report["passed"] = all(q["passed"] for p in report["paths"].values()
                            for k, q in p.items() if isinstance(q, dict))
     return report
@@ -300,8 +316,13 @@ def _markdown(rep: dict) -> str:
             lines.append(f"| {kind} | {p['steps']} ({p['in_contact_steps']}) | {names[key]} | "
                          f"{q['largest']:.3g} | {q['max_rel']:.2g} | "
                          f"{'yes' if q['passed'] else 'NO'} |")
+    ctrl = rep["control"]
     lines += ["", "Result: " + ("**every step of both paths matches**." if rep["passed"] else
-                                "**mismatch** (see the table).")]
+                                "**mismatch** (see the table)."),
+              f"Control: the same sphere-sphere path with EDEM's friction limit (μ F_rep) and "
+              f"Mindlin spring reset in demcal differs by up to {ctrl['ft']:.2g} (tangential "
+              f"force) and {ctrl['mr']:.2g} (rolling torque) relative: the comparison sees a "
+              f"change of law."]
     return "\n".join(lines)
 
 

@@ -93,6 +93,9 @@ class InteractionPair:
         k_roll > 0 of the ``sds`` rolling model, N/m.
     rolling_damping_coefficient : float, optional
         γ_roll ≥ 0 of the ``sds`` rolling model, N·s/m.
+    extra : tuple of (name, value), optional
+        Parameters of further registered sub-models (``docs/engine.md``, "Adding a
+        contact sub-model"), by name.
     """
 
     materials: tuple[str, str]
@@ -103,6 +106,7 @@ class InteractionPair:
     eta_n0: float | None = None
     rolling_stiffness: float | None = None
     rolling_damping_coefficient: float | None = None
+    extra: tuple[tuple[str, float], ...] = ()
 
     def __post_init__(self) -> None:
         if len(self.materials) != 2:
@@ -124,6 +128,11 @@ class InteractionPair:
         k = self.rolling_stiffness
         if k is not None and not (math.isfinite(k) and k > 0):
             raise InputError(f"interaction {name}: rolling_stiffness must be > 0, got {k}")
+        extra = dict(self.extra)
+        for key, val in extra.items():
+            if not math.isfinite(float(val)):
+                raise InputError(f"interaction {name}: {key} must be finite, got {val}")
+        object.__setattr__(self, "extra", tuple((str(k), float(v)) for k, v in extra.items()))
 
     @property
     def key(self) -> frozenset[str]:

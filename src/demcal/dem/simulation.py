@@ -298,7 +298,7 @@ class Simulation:
                 raise InputError(f"interaction pair [{a_name!r}, {b_name!r}] given twice")
             seen |= {(a, b), (b, a)}
             ma, mb = self.materials[a], self.materials[b]
-            values = {**asdict(ip), "rolling_damping": self.rolling_damping,
+            values = {**asdict(ip), **dict(ip.extra), "rolling_damping": self.rolling_damping,
                       "_name": f"{a_name}-{b_name}"}
             pairs.append((a, b, effective_youngs_modulus(ma, mb), effective_shear_modulus(ma, mb),
                           values))

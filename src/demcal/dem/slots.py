@@ -41,7 +41,6 @@ only when the sub-model declares history):
 from __future__ import annotations
 
 import hashlib
-import math
 import types
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -118,7 +117,7 @@ class SubModel:
             raise ValueError(f"sub-model {self.name!r}: unknown slot {self.slot!r}")
 
     @property
-    def kernels(self) -> types.ModuleType:
+    def kernels(self) -> "types.ModuleType":
         import importlib
 
         return importlib.import_module(self.module)
@@ -395,11 +394,6 @@ def dispatch_source(registry: Registry) -> str:
     return "\n".join(out).rstrip() + "\n"
 
 
-#: The force-loop functions that call the dispatch (rebuilt for a non-default registry).
-_LOOP_FUNCTIONS = ("contact", "pair_forces", "pair_prepare", "_wall_in_range",
-                   "_redundant_triangle_contact", "gather")
-
-
 @dataclass
 class Kernels:
     """The engine's force kernels compiled for one registry."""
@@ -411,8 +405,8 @@ class Kernels:
 
 
 def kernels_for(registry: Registry) -> Kernels:
-    """The force kernels for ``registry``: the cached ones for the default registry, else
-    the same loop functions recompiled against a dispatch written for it (not cached)."""
+    """The force kernels for ``registry``: the package's for the default registry, else the
+    same loops compiled against a dispatch written for it (:func:`_rebound`)."""
     from demcal.dem import forces
     from demcal.dem.submodels.registry import REGISTRY
 
@@ -421,29 +415,57 @@ def kernels_for(registry: Registry) -> Kernels:
     return _rebound(registry)
 
 
-_REBOUND: dict[str, Kernels] = {}
+def kernel_cache_dir() -> "Path":
+    """Where the force loops of other registries are written and cached
+    (``$DEMCAL_KERNEL_CACHE``, else ``~/.cache/demcal/kernels``)."""
+    import os
+    from pathlib import Path
+
+    env = os.environ.get("DEMCAL_KERNEL_CACHE")
+    return Path(env) if env else Path.home() / ".cache" / "demcal" / "kernels"
 
 
 def _rebound(registry: Registry) -> Kernels:
-    import numba
+    """The force loops (``forces.py``) written into one module with ``registry``'s dispatch.
 
-    from demcal.dem import forces
+    The module is a real file under :func:`kernel_cache_dir`, named by a hash of everything
+    compiled into it (the engine's sources, the sub-models' modules, the dispatch), so
+    numba caches it on disk like the package's own kernels and a changed source gets a new
+    file: the compilation is paid once per machine.
+    """
+    import importlib.util
+    import inspect
+    import os
+    import re
+    import sys
 
-    key = registry.fingerprint()
-    if key in _REBOUND:          # a compilation cache, not state: same input, same kernels
-        return _REBOUND[key]
-    ns: dict = {}
-    exec(compile(dispatch_source(registry), f"<dispatch {key}>", "exec"), ns)
-    glb = dict(vars(forces))
-    glb.update({k: v for k, v in ns.items() if not k.startswith("__")})
-    for name in _LOOP_FUNCTIONS:
-        disp = getattr(forces, name)
-        opts = {k: v for k, v in disp.targetoptions.items() if k != "cache"}
-        py = types.FunctionType(disp.py_func.__code__, glb, name, disp.py_func.__defaults__)
-        glb[name] = numba.njit(**opts)(py)
-    out = Kernels(glb["contact"], glb["pair_forces"], glb["pair_prepare"], glb["gather"])
-    _REBOUND[key] = out
-    return out
+    from demcal.dem import _kernel_cache, forces
+
+    loops = inspect.getsource(forces)
+    loops, n = re.subn(r"from demcal\.dem\.submodels\.dispatch import \([^)]*\)\n", "", loops)
+    if n != 1:
+        raise RuntimeError("forces.py: the dispatch import was not found")
+    source = loops + "\n\n# ---- dispatch ----\n" + dispatch_source(registry)
+    h = hashlib.sha256(source.encode())
+    h.update(_kernel_cache.sources_hash().encode())
+    for mod in sorted({m.module for m in registry.models}):
+        h.update(inspect.getsource(importlib.import_module(mod)).encode())
+    name = f"demcal_forces_{h.hexdigest()[:20]}"
+    if name in sys.modules:
+        mod = sys.modules[name]
+    else:
+        folder = kernel_cache_dir()
+        folder.mkdir(parents=True, exist_ok=True)
+        path = folder / f"{name}.py"
+        if not path.is_file():
+            tmp = folder / f".{name}.{os.getpid()}.tmp"
+            tmp.write_text(source)
+            os.replace(tmp, path)
+        spec = importlib.util.spec_from_file_location(name, path)
+        mod = importlib.util.module_from_spec(spec)
+        sys.modules[name] = mod
+        spec.loader.exec_module(mod)
+    return Kernels(mod.contact, mod.pair_forces, mod.pair_prepare, mod.gather)
 
 
 def _write_default_dispatch() -> None:
