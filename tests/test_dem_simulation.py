@@ -214,7 +214,8 @@ def _simple(**kw):
     (dict(dt=1e-3), "above the Rayleigh time step"),
     (dict(interactions=pairs(0.5, 0.5, 0.1, 0.0)[:1]), "missing interaction pair"),
     (dict(particles=ParticleSet([[0, 0, 0.01]], [-R], "rubber")), "radius must be positive"),
-    (dict(particles=ParticleSet([[0, 0, 0.01], [0, 0, 0.015]], [R, R], "rubber", fixed=[True, True])),
+    (dict(particles=ParticleSet([[0, 0, 0.01], [0, 0, 0.01 + 1.98 * R]], [R, R], "rubber",
+                               fixed=[True, True])),
      "fixed particles 0 and 1 overlap"),
     (dict(particles=ParticleSet([[0, 0, 0.01]], [R], "clay")), "unknown material"),
     (dict(rolling_model="B"), "rolling_model"),
@@ -277,10 +278,11 @@ def test_wall_candidates_match_brute_force_with_a_mesh():
 
 
 def test_blow_up_of_a_deeply_overlapping_start_is_caught():
-    """No injected NaN: a 50 % overlap at dt = T_R throws a particle beyond the speed limit."""
+    """No injected NaN: a 50 % overlap at dt = T_R throws a particle beyond the speed limit
+    (the start check is switched off here to reach the guard)."""
     ps = ParticleSet([[0, 0, 0], [R, 0, 0]], [R, R], "rubber")
     sim = Simulation([RUBBER], [InteractionPair(("rubber", "rubber"), 0.9, 0.5, 0.1)], ps,
-                     dt_rayleigh_fraction=1.0, gravity=(0, 0, 0))
+                     dt_rayleigh_fraction=1.0, gravity=(0, 0, 0), overlap_tolerance=math.inf)
     with pytest.raises(SimulationError, match="too large for the shear modulus"):
         sim.run(100 * sim.dt)
 

@@ -41,12 +41,15 @@ from demcal.dem.materials import (
 from demcal.dem.neighbors import (
     N_HISTORY, build_pairs, build_wall_pairs, grid_for, reverse_index,
 )
+from demcal.dem.placement import OVERLAP_TOLERANCE, placement_problems
 from demcal.dem.walls import WallArrays, pack_walls
 from demcal.errors import InputError, SimulationError
 
 __all__ = ["ParticleSet", "RunResult", "Simulation"]
 
 CHECKPOINT_VERSION = 1
+#: Growth factor of the state arrays when :meth:`Simulation.insert` needs room.
+GROWTH = 1.5
 #: With cell ordering, the particles are re-sorted at every SORT_EVERY-th neighbour rebuild.
 SORT_EVERY = 20
 #: Per-particle state arrays (permuted together when the particles are re-sorted).
@@ -133,6 +136,12 @@ class Simulation:
         ``SORT_EVERY`` rebuilds) for memory locality; about 2× faster force loops on a
         large packing given in random order. Default: on from 4000 particles. Public
         arrays and outputs are always in the original particle order.
+    overlap_tolerance : float
+        Largest initial overlap accepted, as a fraction of the smaller radius (sphere–sphere)
+        or of the radius (sphere–wall); default 0.05. A particle outside the domain box or
+        behind a plane wall is always an error (:mod:`demcal.dem.placement`).
+
+    Spheres can be added during a run with :meth:`insert`; they get the ids that follow.
     """
 
     def __init__(self, materials: Sequence[Material], interactions: Sequence[InteractionPair],
@@ -141,7 +150,8 @@ class Simulation:
                  gravity=(0.0, 0.0, -9.81), rolling_model: str = "A",
                  domain_min=None, domain_max=None, skin: float | None = None,
                  rolling_damping: float = 0.3, max_impact_speed: float | None = None,
-                 speed_limit: float | None = None, cell_order: bool | None = None):
+                 speed_limit: float | None = None, cell_order: bool | None = None,
+                 overlap_tolerance: float = OVERLAP_TOLERANCE):
         self.materials = list(materials)
         self.interactions = list(interactions)
         names = [m.name for m in self.materials]
@@ -238,6 +248,14 @@ class Simulation:
                      else np.array(domain_max, dtype=np.float64).reshape(3))
         if np.any(domain_lo >= domain_hi):
             raise InputError("domain_min must be below domain_max on every axis")
+        if not overlap_tolerance >= 0:        # inf switches the start check off
+            raise InputError(f"overlap_tolerance must be >= 0, got {overlap_tolerance}")
+        self.overlap_tolerance = float(overlap_tolerance)
+        bad = placement_problems(pos, rad, np.arange(n), wa, domain_lo, domain_hi,
+                                 tolerance=self.overlap_tolerance)
+        if bad:
+            more = f" (and {len(bad) - 1} more)" if len(bad) > 1 else ""
+            raise InputError(f"{next(iter(bad.values()))}{more}")
         r_min = float(rad.min())
         if skin is None:
             skin = 0.25 * r_min
@@ -319,17 +337,8 @@ class Simulation:
         self.n_removed = 0
         self.n_rebuilds = 0
         self.last_checkpoint: Path | None = None
-        # largest JKR reach |δ_c| over the pairs that can occur (R* <= largest radius)
-        r_max = float(self._radius.max())
-        reach = 0.0
-        mm = table.shape[0]
-        for a in range(mm):
-            for b in range(mm):
-                if table[a, b, T_DEFINED] and table[a, b, T_GAMMA] > 0:
-                    reach = max(reach, -jkr_cutoff(r_max, table[a, b, T_E], table[a, b, T_GAMMA]))
-        self.jkr_reach = reach
-        self._reach = reach + self.skin
-        self._cell_min = 2.0 * r_max + self._reach
+        self._n_ids = n               # ids issued; slots with ids >= _n_ids are free room
+        self._update_reach()
         # empty neighbour lists
         self._start = np.zeros(n + 1, np.int64)
         self._pi = np.zeros(0, np.int64)
@@ -341,6 +350,23 @@ class Simulation:
         self._x_ref = self._x.copy()
         self._rolling_id = ROLLING_MODELS[self.rolling_model]
         self._pending = None          # drift results of a fused step not yet taken
+
+    def _update_reach(self) -> None:
+        """Pair reach and cell size from the largest radius in the run.
+
+        The largest JKR reach |δ_c| over the pairs that can occur (R* <= largest radius).
+        """
+        table = self._table
+        r_max = float(self._radius.max())
+        reach = 0.0
+        mm = table.shape[0]
+        for a in range(mm):
+            for b in range(mm):
+                if table[a, b, T_DEFINED] and table[a, b, T_GAMMA] > 0:
+                    reach = max(reach, -jkr_cutoff(r_max, table[a, b, T_E], table[a, b, T_GAMMA]))
+        self.jkr_reach = reach
+        self._reach = reach + self.skin
+        self._cell_min = 2.0 * r_max + self._reach
 
     def _check_fixed_overlaps(self) -> None:
         """Two fixed particles that overlap can never separate: a scene error."""
@@ -512,6 +538,145 @@ class Simulation:
         self._active[out] = False
         self.n_removed += int(out.sum())
 
+    # ------------------------------------------------------------------ insertion
+    def insert(self, position, radius, material, velocity=None, angular_velocity=None, *,
+               on_overlap: str = "error") -> np.ndarray:
+        """Add spheres to the running simulation (a particle factory's insertion).
+
+        Parameters
+        ----------
+        position : (K, 3) or (3,) centres, m.
+        radius : (K,) or one radius, m.
+        material : one material name for all, or K names.
+        velocity, angular_velocity : (K, 3) or (3,), m/s and rad/s (default 0).
+        on_overlap : "error" (default) or "skip"
+            What to do with a sphere that does not fit (outside the domain box, behind a
+            plane wall, overlapping a wall or a sphere by more than ``overlap_tolerance``;
+            see :mod:`demcal.dem.placement`): a one-line :class:`InputError` naming it, or
+            leave it out.
+
+        Returns
+        -------
+        (K,) int64: the new particles' ids (``n_ids`` onwards, in the order given), -1 for
+        a skipped sphere.
+
+        Nothing of the particles already in the run changes: positions, velocities, contact
+        histories, the time step. The state arrays grow geometrically (by ``GROWTH``) when
+        they are full, and the neighbour lists are rebuilt once. A new sphere starts with
+        the acceleration of gravity (it touches nothing beyond the tolerance, so its first
+        half kick is that of free flight). Its radius must keep the time step within its
+        Rayleigh step, and its material needs interaction pairs with everything it can touch.
+        """
+        if self._pending is not None:
+            raise RuntimeError("insert() between the halves of a fused step")
+        if on_overlap not in ("error", "skip"):
+            raise InputError(f"on_overlap must be 'error' or 'skip', got {on_overlap!r}")
+        pos = np.array(position, dtype=np.float64)
+        if pos.ndim == 1:
+            pos = pos.reshape(1, -1)
+        if pos.ndim != 2 or pos.shape[1] != 3:
+            raise InputError(f"insert: position must have shape (K, 3), got {pos.shape}")
+        k = pos.shape[0]
+        out = np.full(k, -1, np.int64)
+        if k == 0:
+            return out
+        if not np.all(np.isfinite(pos)):
+            raise InputError("insert: position has non-finite values")
+        rad = np.array(radius, dtype=np.float64).reshape(-1)
+        if rad.shape == (1,):
+            rad = np.full(k, rad[0])
+        if rad.shape != (k,):
+            raise InputError(f"insert: radius must have {k} values, got {rad.shape[0]}")
+        if not np.all(np.isfinite(rad) & (rad > 0)):
+            raise InputError("insert: radius must be positive")
+        names = [material] * k if isinstance(material, str) else list(material)
+        if len(names) != k:
+            raise InputError(f"insert: material must be one name or {k} names")
+        for nm in set(names):
+            if nm not in self._mat_index:
+                raise InputError(f"insert: unknown material {nm!r}")
+        mat = np.array([self._mat_index[nm] for nm in names], dtype=np.int64)
+        vel = _vec_array(velocity, k, "velocity")
+        omg = _vec_array(angular_velocity, k, "angular_velocity")
+        self._check_new_materials(mat, rad)
+
+        ids = np.arange(self._n_ids, self._n_ids + k)
+        act = self._active
+        bad = placement_problems(pos, rad, ids, self._wa, self._domain_lo, self._domain_hi,
+                                 others=(self._x[act], self._radius[act], self._ids[act]),
+                                 tolerance=self.overlap_tolerance)
+        if bad and on_overlap == "error":
+            more = f" (and {len(bad) - 1} more)" if len(bad) > 1 else ""
+            raise InputError(f"insert: {next(iter(bad.values()))}{more}")
+        ok = np.ones(k, bool)
+        ok[list(bad)] = False
+        m = int(ok.sum())
+        if m == 0:
+            return out
+        r_max_old = float(self._radius.max())
+        self._grow(self._n_ids + m)
+        slot_of = np.empty(self._x.shape[0], np.int64)
+        slot_of[self._ids] = np.arange(self._x.shape[0])
+        slots = slot_of[self._n_ids:self._n_ids + m]      # free slots hold the next ids
+        rho = np.array([mm.density for mm in self.materials])[mat[ok]]
+        mass = 4.0 / 3.0 * math.pi * rad[ok] ** 3 * rho
+        self._x[slots] = pos[ok]
+        self._v[slots] = vel[ok]
+        self._w[slots] = omg[ok]
+        self._acc[slots] = self.gravity
+        self._alpha[slots] = 0.0
+        self._radius[slots] = rad[ok]
+        self._mass[slots] = mass
+        self._inertia[slots] = 0.4 * mass * rad[ok] ** 2
+        self._mat[slots] = mat[ok]
+        self._fixed[slots] = False
+        self._active[slots] = True
+        out[ok] = np.arange(self._n_ids, self._n_ids + m)
+        self._n_ids += m
+        if float(rad[ok].max()) > r_max_old:
+            self._update_reach()                    # a larger sphere reaches further
+        with self._threads(None):
+            self._rebuild()
+        return out
+
+    def _check_new_materials(self, mat: np.ndarray, rad: np.ndarray) -> None:
+        """Inserted spheres need interaction pairs and a Rayleigh step above dt."""
+        names = [mm.name for mm in self.materials]
+        present = sorted(set(self._mat[self._active].tolist()) | set(self._wa.material.tolist()))
+        for a in sorted(set(mat.tolist())):
+            for b in sorted(set(present) | set(mat.tolist())):
+                if self._table[a, b, T_DEFINED] == 0.0:
+                    raise InputError(
+                        f"insert: missing interaction pair [{names[a]!r}, {names[b]!r}]")
+            ma = self.materials[a]
+            t_r = rayleigh_time_step(float(rad[mat == a].min()), ma.density, ma.shear_modulus,
+                                     ma.poisson)
+            if self.dt > t_r:
+                raise InputError(
+                    f"insert: time step dt = {self.dt:.3g} s is above the Rayleigh time step "
+                    f"{t_r:.3g} s of the smallest inserted particle")
+            self.rayleigh_time_step = min(self.rayleigh_time_step, t_r)
+
+    def _grow(self, need: int) -> None:
+        """Make room for ``need`` particles: all per-particle arrays grow by ``GROWTH``.
+
+        New slots are free (inactive, zero radius and mass) with ids beyond all issued ones,
+        and have no neighbour-list entries.
+        """
+        cap = self._x.shape[0]
+        if need <= cap:
+            return
+        new_cap = max(need, int(math.ceil(GROWTH * cap)))
+        extra = new_cap - cap
+        for name in _PARTICLE_ARRAYS:
+            a = getattr(self, name)
+            pad = np.zeros((extra,) + a.shape[1:], a.dtype)
+            setattr(self, name, np.ascontiguousarray(np.concatenate([a, pad])))
+        self._ids[cap:] = np.arange(cap, new_cap)
+        self._x_ref = np.concatenate([self._x_ref, np.zeros((extra, 3))])
+        self._start = np.concatenate([self._start, np.full(extra, self._start[-1])])
+        self._wstart = np.concatenate([self._wstart, np.full(extra, self._wstart[-1])])
+
     # ------------------------------------------------------------------ public state
     @property
     def time(self) -> float:
@@ -524,14 +689,21 @@ class Simulation:
         return int(self._active.sum())
 
     def _original(self, arr: np.ndarray) -> np.ndarray:
-        """``arr`` (internal order) in the original particle order (a new array)."""
+        """``arr`` (internal order) in the original particle order (a new array), without
+        the free room kept for insertions."""
         out = np.empty_like(arr)
         out[self._ids] = arr
-        return out
+        return out[: self._n_ids]
+
+    @property
+    def n_ids(self) -> int:
+        """Number of particles ever in the run (given at the start plus inserted)."""
+        return self._n_ids
 
     @property
     def active(self) -> np.ndarray:
-        """(N,) bool: which of the original particles are still in the domain."""
+        """(N,) bool: which of the particles (ids 0 … N-1, in the order given and inserted)
+        are still in the domain."""
         return self._original(self._active)
 
     @property
@@ -681,7 +853,9 @@ class Simulation:
                                                            float(self._pending[1]),
                                                            int(self._pending[2]),
                                                            int(self._pending[3])],
-            "step_count": self.step_count, "n_removed": self.n_removed,
+            "step_count": self.step_count, "n_removed": self.n_removed, "n_ids": self._n_ids,
+            "overlap_tolerance": (self.overlap_tolerance if math.isfinite(self.overlap_tolerance)
+                                  else "inf"),
             "n_rebuilds": self.n_rebuilds, "rayleigh_time_step": self.rayleigh_time_step,
             "contact_time_note": self.contact_time_note,
         }
@@ -718,6 +892,8 @@ class Simulation:
         self._pending = None if pend is None else (pend[0], pend[1], int(pend[2]), int(pend[3]))
         self.step_count = int(meta["step_count"])
         self.n_removed = int(meta["n_removed"])
+        self._n_ids = int(meta.get("n_ids", self._x.shape[0]))
+        self.overlap_tolerance = float(meta.get("overlap_tolerance", OVERLAP_TOLERANCE))  # "inf" too
         self.n_rebuilds = int(meta["n_rebuilds"])
         self._x_ref = np.ascontiguousarray(arrays["x_ref"])
         self._start = arrays["start"]
