@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from demcal.aor.synthetic import gaussian_profile, sphere_heap
 from demcal.config.repose import build_config
 from demcal.scenes.repose import heap_selection, measure_heap, plot_heap_side
 
@@ -49,13 +50,21 @@ def test_empty_heap_is_reported_not_raised():
 
 
 def test_heap_selection():
-    cfg = build_config(preset="quick")
-    # on the disc, hanging at its rim (20 mm + 1.5 mm), gone past it, in the funnel, falling below
-    c = np.array([[0, 0, 0.001], [0.0215, 0, 0.0], [0.03, 0, 0.001], [0, 0, 0.05], [0, 0, -0.01]])
-    r = np.full(5, 1e-3)
-    on_disc, in_funnel = heap_selection(cfg, c, r)
-    assert on_disc.tolist() == [True, True, False, False, False]
-    assert in_funnel.tolist() == [False, False, False, True, False]
+    """The heap is the touching cluster a photo sees: overhangs beyond the rim count."""
+    cfg = build_config(preset="quick")                       # 40 mm disc, outlet at 40 mm
+    c, _ = sphere_heap(gaussian_profile(15.0, 25.0), 1e-3, 38.0)   # touching spheres
+    foot = c[np.argmax(c[:, 0])]                             # outermost sphere of the heap
+    overhang = foot + np.outer(np.arange(1, 5), [2e-3, 0, 0])  # touching, out past the rim
+    strays = np.array([[0.03, 0.0, 0.001],                   # fell past the rim, apart
+                       [0.0, 0.0, 0.05],                     # still in the funnel
+                       [0.0, 0.0, -0.01]])                   # falling below the disc
+    cc = np.vstack([c, overhang, strays])
+    rr = np.full(len(cc), 1e-3)
+    on_disc, in_funnel = heap_selection(cfg, cc, rr)
+    n = len(c)
+    assert on_disc[: n + 4].all() and np.hypot(*overhang[-1, :2]) > 0.021
+    assert on_disc[n + 4:].tolist() == [False, False, False]
+    assert in_funnel[n + 4:].tolist() == [False, True, False]
 
 
 def test_side_view_png(tmp_path, cones):
@@ -76,3 +85,56 @@ def test_per_flank_on_a_lopsided_heap():
     m = measure_heap(c[keep], r[keep], azimuths_deg=(0.0,), per_flank=True)
     assert m.fit.right_deg > m.fit.left_deg + 5
     assert m.fit.angle_deg == pytest.approx((m.fit.left_deg + m.fit.right_deg) / 2)
+
+
+@pytest.fixture(scope="module")
+def gaussian_heaps():
+    """1 mm spheres under a Gaussian surface (H = 30 mm, w = 50 mm: inflection points at
+    ±25 mm, 18.2 mm high) on discs of 100 mm (complete), 80 mm (the rim cuts the flanks
+    9 mm high: below the inflection points) and 44 mm (cut 21 mm high: above them)."""
+    fn = gaussian_profile(30.0, 50.0)
+    return {d: sphere_heap(fn, 1e-3, d) for d in (100.0, 80.0, 44.0)}
+
+
+def _photo_angle(c, r, disc_mm, tmp_path):
+    """The Gaussian angle of a side-view photo of the same spheres (the photo path)."""
+    from demcal.aor import gaussian_aor
+    from demcal.aor.image import photo_profile
+    from demcal.aor.synthetic import Scene, particle_heap_photo, save_photo
+
+    img = particle_heap_photo(c, r, Scene(width_px=560, height_px=300, mm_per_px=0.25, seed=3,
+                                          disc_diameter_mm=disc_mm, extra={"heap_height_mm": 30}))
+    save_photo(tmp_path / "heap.jpg", img)
+    return gaussian_aor(photo_profile(tmp_path / "heap.jpg", mm_per_px=0.25).profile).angle_deg
+
+
+@pytest.mark.parametrize("disc_mm", [100.0, 80.0])
+def test_heap_cut_below_its_inflection_points_agrees_with_its_photo(gaussian_heaps, disc_mm, tmp_path):
+    from demcal.aor.synthetic import gaussian_angle_deg
+
+    c, r = gaussian_heaps[disc_mm]
+    m = measure_heap(c, r, pixel_mm=0.25, disc_diameter=disc_mm * 1e-3)
+    assert m.heap_shape == "heap" and m.fallback is None
+    assert abs(m.fit.angle_deg - _photo_angle(c, r, disc_mm, tmp_path)) < 0.5
+    assert abs(m.fit.angle_deg - gaussian_angle_deg(30.0, 50.0)) < 0.5
+    if disc_mm == 80.0:
+        assert min(m.edge_mm) > 8.0                  # the rim's wall, under the inflection points
+
+
+def test_heap_cut_above_its_inflection_points_falls_back_to_the_line_fit(gaussian_heaps):
+    c, r = gaussian_heaps[44.0]
+    m = measure_heap(c, r, pixel_mm=0.25, disc_diameter=0.044)
+    assert m.heap_shape == "truncated_above_inflection" and m.fit is None
+    assert m.fallback == "line_fit" and "above its inflection points" in m.error
+    assert min(m.edge_mm) > 30.0 * math.exp(-0.5)     # cut above the inflection height
+    # the line through what is left of the flanks: between the slope at the cut (27°) and
+    # the Gaussian's steepest (36°), never the rim's vertical wall
+    assert 25.0 < m.line_fit.angle_deg < 36.0
+
+
+def test_a_column_is_a_tower_not_a_failure():
+    # a cylinder of spheres 20 mm wide and 30 mm tall: height/diameter 71.6°
+    c, r = sphere_heap(lambda rho: np.where(rho < 10.0, 30.0, 0.0), 1e-3, 20.0)
+    m = measure_heap(c, r, disc_diameter=0.04)
+    assert m.heap_shape == "tower" and "tower" in m.note
+    assert m.height_diameter_deg > 60.0

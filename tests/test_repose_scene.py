@@ -72,7 +72,7 @@ def test_factory_inserts_at_the_feed_rate():
     cfg = build_config(preset="quick", sets=["particles.count=300", "run.t_end=0.05", "run.output_every=1000"])
     pour = simulate_pour(cfg)
     assert pour.n_inserted == 200
-    assert pour.engine_runs == 5
+    assert pour.engine_runs == 1          # one engine run: the batches are inserted into it
     assert pour.stopped_because == "t_end"
     assert abs(pour.simulated_time_s - 0.05) < pour.dt
     # inserted at rest in the upper half of the funnel, then falling freely: nothing below

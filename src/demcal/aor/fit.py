@@ -161,7 +161,7 @@ def split_gaussian(x, y0: float, H: float, xc: float, wl: float, wr: float):
     return y0 + H * np.exp(-2.0 * (x - xc) ** 2 / (w * w))
 
 
-def _check_fittable(profile: Profile) -> tuple[np.ndarray, np.ndarray]:
+def _check_fittable(profile: Profile, both_flanks: bool = True) -> tuple[np.ndarray, np.ndarray]:
     if not isinstance(profile, Profile):
         raise InputError(f"expected a Profile, got {type(profile).__name__}")
     x, y = profile.x_mm, profile.y_mm
@@ -174,6 +174,8 @@ def _check_fittable(profile: Profile) -> tuple[np.ndarray, np.ndarray]:
         raise InputError(
             f"profile is flat: it rises {rise:.3g} mm over {span:.3g} mm (no heap to fit)"
         )
+    if not both_flanks:
+        return x, y
     # Both flanks must be present: enough points below half height on each side of the crest.
     half = y.min() + 0.5 * rise
     k = int(np.argmax(y))
@@ -356,9 +358,10 @@ def line_fit_aor(profile: Profile, *, height_range: tuple[float, float] | None =
     points whose height lies in ``height_range`` (fractions of the crest height
     above the base, default 20-80 %). With ``height_range=None`` the straight
     segment is found automatically: the widest height window whose line fit has
-    an rms residual within ``tol_mm`` (default: 1 % of the crest height).
+    an rms residual within ``tol_mm`` (default: 1 % of the crest height). A heap cut
+    high up (by a disc rim) is measured on what is left of its flanks in the window.
     """
-    x, y = _check_fittable(profile)
+    x, y = _check_fittable(profile, both_flanks=False)
     k = int(np.argmax(y))
     crest, base = float(y[k]), 0.0
     if crest <= base:

@@ -94,6 +94,13 @@ class ParticlesConfig(StrictModel):
     (EDEM's usual dynamic factory). ``fill = "packed"`` starts with all of them in a loose
     packing in the funnel; cohesive fills (surface energy ≳ 0.1 J/m²) then arch over the
     outlet and jam, as a real cohesive powder would.
+
+    ``stop_feed`` says when the factory stops: ``"count"`` (default) once all ``count``
+    spheres (or ``total_mass``) are in; ``"rim"`` also stops it as soon as the heap's foot
+    reaches the disc's rim, i.e. spheres at rest on the disc's outer ring (one mean
+    diameter wide) line ``rim_fraction`` of its circumference. The spheres already in the
+    funnel still pour out, so the heap covers the disc without the rim cutting it high up
+    (what the study photographed). The count is then the most that may be fed.
     """
 
     radius_mean: float = Field(gt=0)
@@ -106,6 +113,8 @@ class ParticlesConfig(StrictModel):
     feed_rate: float = Field(default=5000.0, gt=0)     # particles per second
     feed_interval: float = Field(default=0.01, gt=0)   # s between batches
     feed_zone: float = Field(default=0.5, gt=0, le=1)  # upper fraction of the funnel height
+    stop_feed: Literal["count", "rim"] = "count"
+    rim_fraction: float = Field(default=0.5, gt=0, le=1)
 
     @model_validator(mode="after")
     def _check(self) -> "ParticlesConfig":

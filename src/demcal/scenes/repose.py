@@ -18,7 +18,6 @@ it); it writes ``result.json``, two PNGs and the trajectory (``trajectory.npz``,
 
 from __future__ import annotations
 
-import json
 import math
 import time
 from dataclasses import asdict, dataclass, field
@@ -27,11 +26,14 @@ from pathlib import Path
 import numpy as np
 
 from demcal.config.repose import ReposeConfig
+from demcal.dem.io import write_result_json
 from demcal.errors import InputError
 from demcal.scenes.packing import Frustum, pack_in_funnel, radii_for_mass, truncated_normal_radii
 
 # below the disc: spheres that fall past its rim leave the run this far down (m)
 DROP_OUT_DEPTH = 0.02
+#: a sphere slower than this (m/s) is at rest for the ``stop_feed = "rim"`` rule
+REST_SPEED = 0.05
 
 
 @dataclass
@@ -57,6 +59,8 @@ class ReposeResult:
     dt_s: float
     seed: int
     n_inserted: int = 0              # got into the funnel (factory; = n_particles normally)
+    heap_shape: str = "heap"         # heap | truncated_above_inflection | tower | flat | none
+    engine_runs: int = 1
     notes: list[str] = field(default_factory=list)  # jams, failed fits, engine warnings
     out_dir: str | None = None
     files: dict[str, str] = field(default_factory=dict)
@@ -198,12 +202,11 @@ class SettledCriterion:
         self.hold_time = hold_time
         self.settled_since: float | None = None
         self.history: list[tuple[float, float]] = []  # (t, mean kinetic energy per particle)
-        self.offset = 0.0  # added to sim.time (a run made of several engine runs)
 
     def __call__(self, sim) -> bool:
         n = max(int(sim.n_particles), 1)
         ke = float(sim.kinetic_energy()) / n
-        t = float(sim.time) + self.offset
+        t = float(sim.time)
         self.history.append((t, ke))
         if ke >= self.threshold or not math.isfinite(ke):
             self.settled_since = None
@@ -229,9 +232,11 @@ class Pour:
     settled_since: float | None
     engine_wall_time_s: float
     particle_steps: int           # Σ over steps of the spheres in the run
-    engine_runs: int              # engine restarts (one per factory batch)
+    engine_runs: int              # Simulation objects the pour took (one)
     kinetic_energy_history: list
     warnings: list
+    feed_stopped_s: float | None = None    # when the factory stopped feeding
+    feed_stop_reason: str | None = None
 
 
 class _PourProgress:
@@ -254,16 +259,35 @@ class _PourProgress:
         self.progress.stop()
 
 
+def rim_occupancy(cfg: ReposeConfig, centres: np.ndarray, radii: np.ndarray,
+                  velocities: np.ndarray) -> float:
+    """Fraction of the disc's rim held by spheres at rest on its outer ring.
+
+    The outer ring is the band of one mean diameter inside the rim, on the disc (centre
+    below two mean diameters); a sphere there counts when slower than ``REST_SPEED``.
+    Returns Σ 2 r over those spheres divided by the rim's circumference π D: about 1 when
+    the heap's foot lines the whole rim.
+    """
+    d_mean = 2.0 * cfg.particles.radius_mean
+    rim = cfg.disc.diameter / 2
+    rho = np.hypot(centres[:, 0], centres[:, 1])
+    speed = np.linalg.norm(velocities, axis=1)
+    ring = ((rho > rim - d_mean) & (rho < rim + radii) & (centres[:, 2] < 2 * d_mean)
+            & (centres[:, 2] > -radii) & (speed < REST_SPEED))
+    return float(2.0 * radii[ring].sum() / (math.pi * cfg.disc.diameter))
+
+
 def simulate_pour(cfg: ReposeConfig, out_dir=None, progress: bool = False) -> Pour:
     """Run the DEM part of the AoR test: fill (factory or packed), pour, settle.
 
-    The factory is made of engine restarts: every ``feed_interval`` the state of the spheres
-    (positions, velocities, spins) goes into a new :class:`Simulation` with the next batch
-    added at free places of the feed zone. A restart forgets the contacts' spring histories
-    (tangential; type-C rolling), which rebuild within a few steps (the stored tangential
-    displacement is a few µm at these loads), and keeps everything else; the time step is the same throughout. Frames of
-    all spheres (NaN before insertion and after removal) go to ``out_dir`` every
-    ``run.output_every`` s.
+    One engine run: a single :class:`Simulation` from the first batch to the end. The
+    factory inserts a batch every ``particles.feed_interval`` at free places of the feed
+    zone (:meth:`Simulation.insert`, skipping a sphere that would overlap), so the
+    contacts keep their spring histories throughout. Feeding stops when the set count is
+    in, or with ``particles.stop_feed = "rim"`` once the heap's foot lines
+    ``particles.rim_fraction`` of the disc's rim (:func:`rim_occupancy`). The settling
+    check starts when feeding has stopped. Frames of all spheres (NaN before insertion
+    and after removal) go to ``out_dir`` every ``run.output_every`` s.
     """
     from demcal.dem.io import TrajectoryWriter
 
@@ -275,148 +299,183 @@ def simulate_pour(cfg: ReposeConfig, out_dir=None, progress: bool = False) -> Po
     step_of = lambda t: max(1, int(round(t / dt)))  # noqa: E731
     end_step = int(math.ceil(rc.t_end / dt - 1e-9))
     out_steps = step_of(rc.output_every) if (rc.output_every is not None and out_dir is not None) else None
+    check_steps = step_of(rc.check_every)
+    bar_steps = step_of(0.01)  # the bar moves every 10 ms of simulated time
+    top_z = cfg.funnel.outlet_height + cfg.funnel.height
+    gid = np.full(n_all, -1, np.int64)         # engine id -> index into radii
+    placed = np.zeros(n_all, bool)
 
-    x = np.zeros((n_all, 3))
-    v = np.zeros((n_all, 3))
-    w = np.zeros((n_all, 3))
-    alive = np.zeros(n_all, bool)   # in the run now
-    placed = np.zeros(n_all, bool)  # ever inserted
     if p.fill == "packed":
-        x[:] = pack_in_funnel(radii, funnel_frustum(cfg), rng)
-        alive[:] = placed[:] = True
+        first = pack_in_funnel(radii, funnel_frustum(cfg), rng)
+        got = np.arange(n_all)
         feed_steps = None
-        batch = 0
+        top_z = max(top_z, float((first[:, 2] + radii).max()))
     else:
         feed_steps = step_of(p.feed_interval)
         batch = max(1, int(round(p.feed_rate * feed_steps * dt)))
         zone = feed_zone(cfg)
-    top_z = float(max(cfg.funnel.outlet_height + cfg.funnel.height,
-                      (x[alive, 2] + radii[alive]).max() if alive.any() else 0.0))
+        first = pack_in_funnel(radii[:batch], zone, rng, z_max=zone.z_top, order="random")
+        got = np.arange(len(first))
+    sim = make_simulation(cfg, first, radii[got], dt=dt, top_z=top_z)
+    gid[: len(got)] = got
+    placed[got] = True
+    warn = list(sim.repose_warnings)
+    feeding = feed_steps is not None and not placed.all()
+    feed_stop: tuple[float, str] | None = None
+
     crit = SettledCriterion(rc.settled_kinetic_energy, rc.settled_hold_time)
     writer = TrajectoryWriter(out_dir, radii) if out_steps else None
     bar = _PourProgress(rc.t_end) if progress else None
-    bar_steps = step_of(0.01)  # the bar moves every 10 ms of simulated time
-
-    step = 0
-    n_removed = 0
-    engine_wall = 0.0
     particle_steps = 0
-    runs = 0
+    engine_wall = 0.0
     stopped = "t_end"
-    warn: list[str] = []
-    sim = None
-    gid = np.zeros(0, np.int64)
-
-    def sync():  # engine state -> global arrays
-        nonlocal n_removed
-        act = sim.active
-        gone = gid[~act]
-        n_removed_now = int((alive[gone]).sum())
-        alive[gone] = False
-        n_removed += n_removed_now
-        keep = gid[act]
-        x[keep], v[keep], w[keep] = sim.positions, sim.velocities, sim.angular_velocities
 
     def frame():
-        fx, fv, fw = (np.where(alive[:, None], a, np.nan) for a in (x, v, w))
-        writer.append(step * dt, fx, fv, fw)
+        fx, fv, fw = (np.full((n_all, 3), np.nan) for _ in range(3))
+        idx = gid[np.flatnonzero(sim.active)]
+        fx[idx], fv[idx], fw[idx] = sim.positions, sim.velocities, sim.angular_velocities
+        writer.append(sim.time, fx, fv, fw)
+
+    def next_event(step: int, every: int | None) -> int:
+        return (step // every + 1) * every if every else end_step
 
     try:
-        while True:
-            pending = np.flatnonzero(~placed)
-            inserting = feed_steps is not None and pending.size > 0 and step % feed_steps == 0
-            if sim is None or inserting:
-                if sim is not None:
-                    sync()
-                if inserting:
-                    new = pending[:batch]
-                    obstacles = (x[alive], radii[alive])
-                    pos = pack_in_funnel(radii[new], zone, rng, z_max=zone.z_top, obstacles=obstacles,
-                                         order="random")
-                    got = new[: len(pos)]
-                    x[got], v[got], w[got] = pos, 0.0, 0.0
-                    alive[got] = placed[got] = True
-                if not alive.any():
-                    break
-                gid = np.flatnonzero(alive)
-                sim = make_simulation(cfg, x[gid], radii[gid], v[gid], w[gid], dt=dt, top_z=top_z)
-                warn.extend(m for m in sim.repose_warnings if m not in warn)
-                runs += 1
-                base = step
-                if writer is not None and step == 0:
-                    frame()
-            # next event: a batch, a frame, the end
-            nxt = end_step
-            if feed_steps is not None and (~placed).any():
-                nxt = min(nxt, (step // feed_steps + 1) * feed_steps)
-            if out_steps:
-                nxt = min(nxt, (step // out_steps + 1) * out_steps)
-            if bar is not None:
-                nxt = min(nxt, (step // bar_steps + 1) * bar_steps)
-            may_settle = not (~placed).any()
-            crit.offset = base * dt
+        if writer is not None:
+            frame()
+        while sim.step_count < end_step:
+            step = sim.step_count
+            nxt = min(end_step, next_event(step, out_steps), next_event(step, check_steps),
+                      next_event(step, bar_steps if bar is not None else None),
+                      next_event(step, feed_steps if feeding else None))
             n_before = sim.n_particles
-            rr = sim.run((nxt - base) * dt, stop_when=crit if may_settle else None,
-                         check_every=rc.check_every)
+            rr = sim.run(nxt * dt)
             engine_wall += rr.wall_time_s
             particle_steps += rr.steps * (n_before + sim.n_particles) // 2
-            step = base + int(round(sim.time / dt))
-            sync()
-            if writer is not None and (rr.stopped_because == "stop_when" or step % out_steps == 0
-                                       or step >= end_step):
+            step = sim.step_count
+            if writer is not None and (step % out_steps == 0 or step >= end_step):
                 frame()
             if bar is not None:
-                bar.update(step * dt, int(alive.sum()), sim.kinetic_energy())
-            if rr.stopped_because == "stop_when":
+                bar.update(sim.time, sim.n_particles, sim.kinetic_energy())
+            if feeding and step % feed_steps == 0 and step < end_step:
+                pending = np.flatnonzero(~placed)
+                if p.stop_feed == "rim" and rim_occupancy(
+                        cfg, sim.positions, sim.radii, sim.velocities) >= p.rim_fraction:
+                    feed_stop = (sim.time, "the heap's foot reached the disc rim")
+                else:
+                    new = pending[:batch]
+                    pos = pack_in_funnel(radii[new], zone, rng, z_max=zone.z_top,
+                                         obstacles=(sim.positions, sim.radii), order="random")
+                    if len(pos):
+                        ids = sim.insert(pos, radii[new[: len(pos)]], cfg.material.name,
+                                         on_overlap="skip")
+                        ok = ids >= 0
+                        gid[ids[ok]] = new[: len(pos)][ok]
+                        placed[new[: len(pos)][ok]] = True
+                    if placed.all():
+                        feed_stop = (sim.time, "all particles fed")
+                feeding = feed_stop is None
+            elif not feeding and step % check_steps == 0 and crit(sim):
                 stopped = "settled"
-                break
-            if step >= end_step:
+                if writer is not None and step % out_steps != 0:
+                    frame()
                 break
     finally:
         if bar is not None:
             bar.close()
         if writer is not None:
             writer.close()
-    return Pour(position=x[alive].copy(), radius=radii[alive].copy(), n_particles=n_all,
-                n_inserted=int(placed.sum()), n_removed=n_removed, steps=step, dt=dt,
-                simulated_time_s=step * dt, stopped_because=stopped,
+    return Pour(position=sim.positions, radius=sim.radii, n_particles=n_all,
+                n_inserted=int(placed.sum()), n_removed=sim.n_removed, steps=sim.step_count, dt=dt,
+                simulated_time_s=sim.time, stopped_because=stopped,
                 settled_since=crit.settled_since if stopped == "settled" else None,
-                engine_wall_time_s=engine_wall, particle_steps=int(particle_steps), engine_runs=runs,
-                kinetic_energy_history=[list(h) for h in crit.history], warnings=warn)
+                engine_wall_time_s=engine_wall, particle_steps=int(particle_steps),
+                engine_runs=1, kinetic_energy_history=[list(h) for h in crit.history],
+                warnings=warn, feed_stopped_s=None if feed_stop is None else feed_stop[0],
+                feed_stop_reason=None if feed_stop is None else feed_stop[1])
 
 
 # ---------------------------------------------------------------------------- measuring
 
 def heap_selection(cfg: ReposeConfig, centres: np.ndarray, radii: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Masks (on the disc, still in the funnel) of the final spheres.
+    """Masks (the heap, still in the funnel) of the final spheres.
 
-    On the disc: below the outlet, not below the disc's face by more than a diameter and
-    within a diameter of its rim (spheres hanging on at the rim count).
+    The heap is what a photo of the disc shows: the largest cluster of touching spheres
+    (:func:`demcal.aor.heap_particles`) among those below the outlet and not below the disc
+    face by more than a diameter. It includes a cohesive heap's overhangs beyond the rim
+    and spheres hanging on at the rim; it leaves out spheres falling past the rim, still
+    in flight or lying apart.
     """
-    rho = np.hypot(centres[:, 0], centres[:, 1])
+    from demcal.aor import heap_particles
+
     in_funnel = centres[:, 2] > cfg.funnel.outlet_height
-    on_disc = (~in_funnel) & (centres[:, 2] > -2 * radii) & (rho < cfg.disc.diameter / 2 + 2 * radii)
+    below = (~in_funnel) & (centres[:, 2] > -2 * radii)
+    on_disc = np.zeros(len(radii), bool)
+    idx = np.flatnonzero(below & (centres[:, 2] + radii > 0.0))
+    if idx.size:
+        on_disc[idx[heap_particles(centres[idx], radii[idx], base_z=0.0)]] = True
     return on_disc, in_funnel
+
+
+#: heap_shape values of an AoR run (DESIGN §8 result.json).
+HEAP_SHAPES = ("heap", "truncated_above_inflection", "tower", "flat", "none")
+#: Above this height/diameter angle (deg) a heap is a tower, whatever the fit says.
+TOWER_HD_DEG = 60.0
 
 
 @dataclass
 class HeapMeasurement:
+    """What the estimators make of a simulated heap's side view.
+
+    ``heap_shape`` is "heap" (the Gaussian fit measures it), "truncated_above_inflection"
+    (the disc rim cuts the flanks above the fit's inflection points: the Gaussian angle is
+    undefined and ``fallback = "line_fit"`` gives the line fit instead), "tower"
+    (height/diameter above ``TOWER_HD_DEG`` or the Gaussian refuses a heap that the rim
+    does not cut), "flat" or "none" (nothing on the disc). ``edge_mm`` holds the heights
+    where the profile ends, left and right (mm).
+    """
+
     profile: object
     fit: object | None               # GaussianAoR
     height_diameter_deg: float
     error: str | None
     line_fit: object | None = None   # LineAoR: straight lines through 20-80 % of the height
+    heap_shape: str = "heap"
+    fallback: str | None = None
+    edge_mm: tuple[float, float] = (math.nan, math.nan)
+    note: str | None = None
+
+
+def profile_edges(profile, diameter_mm: float) -> tuple[float, float]:
+    """Heights (mm) of the profile's ends: the highest point within one sphere diameter of
+    each end. A complete heap ends in its foot (about a sphere); one cut by the rim ends
+    in a wall as high as the cut."""
+    x, y = profile.x_mm, profile.y_mm
+    return (float(y[x <= x[0] + diameter_mm].max()), float(y[x >= x[-1] - diameter_mm].max()))
 
 
 def measure_heap(centres: np.ndarray, radii: np.ndarray, *, pixel_mm: float = 0.5,
-                 azimuths_deg=(0.0, 45.0, 90.0, 135.0), per_flank: bool = False) -> HeapMeasurement:
-    """AoR of a heap of spheres on the plane z = 0 (centres, radii in m): the Gaussian
-    inflection fit of the side-view profile and height/diameter. A heap the estimator cannot
-    fit gives ``fit = None`` and the reason in ``error``."""
-    from demcal.aor import gaussian_aor, heap_profile, height_diameter_aor, line_fit_aor
+                 azimuths_deg=(0.0, 45.0, 90.0, 135.0), per_flank: bool = False,
+                 disc_diameter: float | None = None) -> HeapMeasurement:
+    """AoR of a heap of spheres on the plane z = 0 (centres, radii in m), as a photo sees it.
+
+    The side-view profile (:func:`demcal.aor.heap_profile`: the outer envelope of the
+    spheres' silhouettes, averaged over ``azimuths_deg``) is measured by the Gaussian
+    inflection method, height/diameter and the line fit, and the heap's shape is told
+    (see :class:`HeapMeasurement`). The rim cuts the heap when both ends of the profile
+    stand higher than two sphere diameters and a quarter of the crest height (a foot is
+    lower) and, with ``disc_diameter`` (m) given, the profile spans the disc (to within
+    two diameters); it cuts it *above* the inflection points
+    when the fit refuses such a profile or puts its inflection height below an end:
+    the flank under the inflection point is then missing and the Gaussian angle would be
+    an extrapolation. The line fit on what is left of the flanks (from the cut up to 90 % of
+    the height, the rim's wall one diameter trimmed off) is then the fallback. A heap the estimator cannot fit gives ``fit = None``
+    and the reason in ``error``.
+    """
+    from demcal.aor import Profile, gaussian_aor, heap_profile, height_diameter_aor, line_fit_aor
 
     if len(radii) == 0:
-        return HeapMeasurement(None, None, math.nan, "no particles on the disc")
+        return HeapMeasurement(None, None, math.nan, "no particles on the disc", heap_shape="none")
+    d_mm = 2e3 * float(np.median(radii))
     profile = heap_profile(centres, radii, pixel_mm=pixel_mm, azimuths_deg=tuple(azimuths_deg), base_z=0.0)
     try:
         fit = gaussian_aor(profile, per_flank=per_flank)
@@ -427,17 +486,44 @@ def measure_heap(centres: np.ndarray, radii: np.ndarray, *, pixel_mm: float = 0.
         hd = float(height_diameter_aor(profile))
     except (InputError, RuntimeError, ValueError):
         hd = math.nan
+    edges = profile_edges(profile, d_mm) if len(profile) else (math.nan, math.nan)
+    cut = min(edges) > max(2.0 * d_mm, 0.25 * profile.height_mm) if len(profile) else False
+    if disc_diameter is not None and len(profile):
+        cut = cut and profile.base_width_mm >= disc_diameter * 1e3 - 2.0 * d_mm
+    line_profile = profile
+    shape, fallback, note = "heap", None, None
+    if fit is None and error is not None and "flat" in error:
+        shape = "flat"
+    elif cut and (fit is None or min(edges) >= min(y for _, y in fit.inflection_mm)):
+        shape, fallback = "truncated_above_inflection", "line_fit"
+        infl = ("the Gaussian fit refuses it" if fit is None else
+                f"the fit's inflection points at {min(y for _, y in fit.inflection_mm):.1f} mm")
+        error = (f"the disc rim cuts the heap above its inflection points (the profile ends "
+                 f"{edges[0]:.1f} mm and {edges[1]:.1f} mm high; {infl}): the Gaussian angle "
+                 "is undefined, the line fit is the fallback")
+        fit = None
+        keep = (profile.x_mm > profile.x_mm[0] + d_mm) & (profile.x_mm < profile.x_mm[-1] - d_mm)
+        line_profile = Profile(profile.x_mm[keep], profile.y_mm[keep])
+    elif fit is None or hd > TOWER_HD_DEG:
+        shape = "tower"
+        why = (f"height/diameter {hd:.1f}° is above {TOWER_HD_DEG:.0f}°" if hd > TOWER_HD_DEG
+               else "the Gaussian fit refuses it")
+        note = (f"heap_shape tower: {why}; a column, not a heap the Gaussian method describes "
+                "(height/diameter and line fit recorded)")
     try:
-        line = line_fit_aor(profile)
+        # on a cut heap: what is left of the flanks, from the cut up to 90 % of the height
+        line = line_fit_aor(line_profile, height_range=(0.2, 0.9) if fallback else (0.2, 0.8))
     except (InputError, RuntimeError, ValueError):
         line = None
-    return HeapMeasurement(profile, fit, hd, error, line)
+    return HeapMeasurement(profile, fit, hd, error, line, heap_shape=shape, fallback=fallback,
+                           edge_mm=edges, note=note)
 
 
 def plot_heap_side(centres: np.ndarray, radii: np.ndarray, measurement: HeapMeasurement, path,
                    *, disc_diameter: float, title: str | None = None) -> None:
     """Side view (along y) of the heap's spheres with the averaged profile, the Gaussian fit
-    and its inflection tangents drawn over it (mm)."""
+    (drawn by the fit's own :meth:`~demcal.aor.GaussianAoR.evaluate`, so per-flank fits show
+    as fitted) and its inflection tangents drawn over it (mm)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -463,12 +549,10 @@ def plot_heap_side(centres: np.ndarray, radii: np.ndarray, measurement: HeapMeas
         ax.plot(prof.x_mm, prof.y_mm, color="tab:blue", lw=1.2, label="profile (azimuth mean)")
     if fit is not None:
         xs = np.linspace(float(prof.x_mm.min()), float(prof.x_mm.max()), 400)
-        ys = fit.y0 + fit.A / (fit.w * math.sqrt(math.pi / 2)) * np.exp(-2 * (xs - fit.xc) ** 2 / fit.w**2)
-        ax.plot(xs, ys, color="tab:red", lw=1.5, label=f"Gaussian fit, R² = {fit.r_squared:.3f}")
-        for sign, ang in ((-1, fit.left_deg), (1, fit.right_deg)):
-            xi = fit.xc + sign * fit.w / 2
-            yi = fit.y0 + fit.A / (fit.w * math.sqrt(math.pi / 2)) * math.exp(-0.5)
-            slope = -sign * math.tan(math.radians(ang))
+        ax.plot(xs, fit.evaluate(xs), color="tab:red", lw=1.5,
+                label=f"Gaussian fit, R² = {fit.r_squared:.3f}")
+        for (xi, yi), slope, ang, sign in zip(fit.inflection_mm, fit.slopes,
+                                              (fit.left_deg, fit.right_deg), (-1, 1)):
             dx = np.array([-0.35, 0.35]) * fit.w
             ax.plot(xi + dx, yi + slope * dx, color="k", lw=1, ls="--")
             ax.annotate(f"{ang:.1f}°", (xi, yi), textcoords="offset points",
@@ -486,8 +570,18 @@ def plot_heap_side(centres: np.ndarray, radii: np.ndarray, measurement: HeapMeas
     ax.set_ylim(-0.08 * half, top * 1.3 + 2)
     ax.set_xlabel("x (mm)")
     ax.set_ylabel("z (mm)")
-    head = f"AoR {fit.angle_deg:.1f}° (left {fit.left_deg:.1f}°, right {fit.right_deg:.1f}°)" if fit else (
-        measurement.error or "no fit")
+    if fit is not None:
+        head = f"AoR {fit.angle_deg:.1f}° (left {fit.left_deg:.1f}°, right {fit.right_deg:.1f}°)"
+        if measurement.heap_shape == "tower":
+            head += ", heap_shape tower"
+    elif measurement.heap_shape == "truncated_above_inflection":
+        head = "cut above its inflection points" + (
+            f": line fit {line.angle_deg:.1f}° (fallback)" if line is not None else "")
+    elif measurement.heap_shape == "tower":
+        head = "tower" + (f": height/diameter {measurement.height_diameter_deg:.1f}°"
+                          if math.isfinite(measurement.height_diameter_deg) else "")
+    else:
+        head = measurement.error or "no fit"
     ax.set_title(f"{title}: {head}" if title else head, fontsize=10)
     ax.legend(loc="upper right", fontsize=8)
     fig.tight_layout()
@@ -540,7 +634,8 @@ def run_repose(config: ReposeConfig, out_dir, progress: bool = False) -> ReposeR
     centres, radii = pour.position, pour.radius
     on_disc, in_funnel = heap_selection(cfg, centres, radii)
     m = measure_heap(centres[on_disc], radii[on_disc], pixel_mm=cfg.measurement.pixel_mm,
-                     azimuths_deg=cfg.measurement.azimuths_deg, per_flank=cfg.measurement.per_flank)
+                     azimuths_deg=cfg.measurement.azimuths_deg, per_flank=cfg.measurement.per_flank,
+                     disc_diameter=cfg.disc.diameter)
     np.savez_compressed(out / "final_state.npz", position=centres, radius=radii, on_disc=on_disc,
                         time=pour.simulated_time_s)
     files = {"final_state": "final_state.npz", "heap_side_png": "heap_side.png"}
@@ -568,16 +663,23 @@ def run_repose(config: ReposeConfig, out_dir, progress: bool = False) -> ReposeR
         n_in_funnel=int(in_funnel.sum()), stopped_because=pour.stopped_because,
         settled_time_s=pour.settled_since, simulated_time_s=pour.simulated_time_s,
         wall_time_s=wall, steps=pour.steps, dt_s=pour.dt, seed=cfg.particles.seed,
-        n_inserted=pour.n_inserted, out_dir=str(out), files=files,
+        n_inserted=pour.n_inserted, out_dir=str(out), files=files, heap_shape=m.heap_shape,
+        engine_runs=pour.engine_runs,
     )
     notes = list(pour.warnings)
-    if pour.n_inserted < pour.n_particles:
+    if pour.feed_stop_reason == "the heap's foot reached the disc rim":
+        notes.append(f"feeding stopped at t = {pour.feed_stopped_s:.3f} s after {pour.n_inserted} of "
+                     f"{pour.n_particles} particles: the heap's foot reached the disc rim "
+                     "(particles.stop_feed = \"rim\")")
+    elif pour.n_inserted < pour.n_particles:
         notes.append(f"only {pour.n_inserted} of {pour.n_particles} particles got into the funnel "
                      "(the feed zone stayed full: feed_rate above what the outlet passes, or t_end too short)")
     if res.n_in_funnel:
         notes.append(f"{res.n_in_funnel} particles still in the funnel (outlet jammed or t_end too short)")
     if m.error:
         notes.append(m.error)
+    if m.note:
+        notes.append(m.note)
     res.notes = notes
     record = {
         "aor": res.aor_dict(),
@@ -592,12 +694,18 @@ def run_repose(config: ReposeConfig, out_dir, progress: bool = False) -> ReposeR
                       "r_squared": [m.line_fit.left_r_squared, m.line_fit.right_r_squared]}
                      if m.line_fit is not None else None),
         "heap_height_mm": res.heap_height_mm,
+        "heap_shape": m.heap_shape,
+        "fallback": ({"method": m.fallback, "angle_deg": m.line_fit.angle_deg}
+                     if m.fallback and m.line_fit is not None else None),
+        "profile_edge_mm": list(m.edge_mm),
         "fit": ({"y0": fit.y0, "A": fit.A, "xc": fit.xc, "w": fit.w, "stderr": dict(fit.stderr)}
                 if fit else None),
         "n_heap": res.n_heap,
         "n_removed": res.n_removed,
         "n_in_funnel": res.n_in_funnel,
         "n_inserted": pour.n_inserted,
+        "feed_stopped_s": pour.feed_stopped_s,
+        "feed_stop_reason": pour.feed_stop_reason,
         "jammed": bool(res.n_in_funnel > 0 and res.stopped_because == "settled"),
         "steps": res.steps,
         "dt_s": res.dt_s,
@@ -614,7 +722,7 @@ def run_repose(config: ReposeConfig, out_dir, progress: bool = False) -> ReposeR
         "files": files,
         "notes": notes,
     }
-    (out / "result.json").write_text(json.dumps(_jsonable(record), indent=2) + "\n")
+    write_result_json(out / "result.json", record)
     res.files["result"] = "result.json"
     return res
 
