@@ -28,8 +28,6 @@ from pydantic import ValidationError
 from demcal.config.base import StrictModel, format_validation_error, read_toml
 from demcal.errors import InputError
 
-PRESETS_NAMES = ("quick", "paper")
-
 
 class MaterialConfig(StrictModel):
     """A solid's elastic constants: density ρ (kg/m³), shear modulus G (Pa), Poisson ν."""
@@ -224,9 +222,11 @@ class ReposeConfig(StrictModel):
 
 # Presets: partial tables laid over the model defaults (which are the study's instrument).
 PRESETS: dict[str, dict] = {
-    # The study's scale: the heap covers the 150 mm disc (60 000 spheres of 1 mm fed at
-    # 30 000 /s through a 40 mm outlet).
-    "paper": {"particles": {"feed_rate": 30000.0}},
+    # The study's scale: 1 mm spheres fed at 30 000 /s through a 40 mm outlet 150 mm above the
+    # 150 mm disc until the heap's foot lines half the rim (at most 60 000): the study
+    # photographed complete heaps covering the disc, which 60 000 spheres overflow (a dome
+    # the rim cuts above its inflection points, 13 Dec run). docs/repose.md.
+    "paper": {"particles": {"feed_rate": 30000.0, "stop_feed": "rim"}},
     # Small and fast, same physics: a 40 mm disc, 1000 spheres fed at 4000 /s through a 20 mm
     # outlet 40 mm above the disc (a 14 mm outlet jams from γ = 0.1 J/m² on); G at the bottom
     # of the range gives the largest Rayleigh step.
