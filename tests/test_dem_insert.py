@@ -127,7 +127,7 @@ def test_checkpoint_across_insertions_continues_bit_identically(tmp_path):
     ([[0, 0, 0.01], [0, 0, 0.01]], [R, R], "particles 0 and 1 are at the same position"),
     ([[0, 0, 0.01], [0, 0, 0.01 + 1.75 * R]], [R, R], "particles 0 and 1 overlap by 25 %"),
     ([[0, 0, 0.01], [0.5, 0, 0.01]], [R, R], "particle 1 at .* is outside the domain box"),
-    ([[0, 0, 0.01], [0.02, 0, -0.001]], [R, R], "particle 1 is behind plane wall 0"),
+    ([[0, 0, 0.01], [0.02, 0, -0.03]], [R, R], "particle 1 is behind plane wall 0"),
 ])
 def test_bad_start_is_an_error_naming_the_particle(pos, radius, message):
     with pytest.raises(InputError, match=message) as exc:

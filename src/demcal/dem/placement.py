@@ -38,7 +38,7 @@ def wall_overlaps(x, radius, kind, params, bounds):
     """Worst wall overlap of each sphere, as a fraction of its radius.
 
     Returns ``(ratio, elem)``: ``ratio[i] = max_e (r_i - d_ie) / r_i`` over the elements
-    ``e`` whose bounds (grown by ``r_i``) reach the sphere, with ``d`` the signed distance
+    ``e`` whose bounds (grown by ``r_i``) reach the sphere (every plane), with ``d`` the signed distance
     of a plane (so a centre behind a plane gives a ratio above 1), and the element ``elem[i]``
     (-1 when no element is near).
     """
@@ -48,7 +48,8 @@ def wall_overlaps(x, radius, kind, params, bounds):
     for i in range(n):
         r = radius[i]
         for e in range(kind.shape[0]):
-            if (x[i, 0] < bounds[e, 0] - r or x[i, 0] > bounds[e, 3] + r
+            # a plane reaches everything behind it, whatever its bounds say
+            if kind[e] != PLANE and (x[i, 0] < bounds[e, 0] - r or x[i, 0] > bounds[e, 3] + r
                     or x[i, 1] < bounds[e, 1] - r or x[i, 1] > bounds[e, 4] + r
                     or x[i, 2] < bounds[e, 2] - r or x[i, 2] > bounds[e, 5] + r):
                 continue
