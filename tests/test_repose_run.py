@@ -71,6 +71,7 @@ def test_result_json_and_files(quick_run):
     assert rec["simulated_time_s"] > 0 and rec["wall_time_s"] > 0
     assert rec["seed"] == 1 and rec["code_version"]
     assert rec["config"]["particle_particle"]["surface_energy"] == 0.05
+    assert rec["engine_runs"] == 1 and rec["heap_shape"] == "heap" and rec["fallback"] is None
     for f in ("heap_side.png", "profile_fit.png", "final_state.npz", "trajectory.npz"):
         assert (out / f).is_file(), f
     assert any((out / "vtk").iterdir())
@@ -88,13 +89,14 @@ def test_same_seed_identical(quick_run):
                                   np.load(out_b / "final_state.npz")["position"])
 
 
-def test_other_seed_within_2_degrees(quick_run):
-    # measured, seeds 1-6: 45.9°, 45.3°, 46.6°, 46.0°, 46.7°, 46.5° (sd 0.55°, widest pair 1.5°)
+def test_other_seed_within_3_degrees(quick_run):
+    # measured (one engine run per pour, 16 Dec): seeds 1-3: 47.7°, 45.2°, 47.7° (docs/repose.md);
+    # the restart-per-batch pour gave 45.0°, 46.5°, 42.0°
     a, _ = quick_run("base")
     b, _ = quick_run("seed2", ["particles.seed=2"])
     assert b.r_squared > 0.95
     assert b.angle_deg != a.angle_deg  # the seed does change the packing
-    assert abs(b.angle_deg - a.angle_deg) < 2.0
+    assert abs(b.angle_deg - a.angle_deg) < 3.0
 
 
 @pytest.mark.parametrize("factor", list(LOWERED))

@@ -37,14 +37,17 @@ def repose(
         ("AoR (Gaussian, mean of flanks)", f(res.angle_deg, ".2f", "°")),
         ("left / right flank", f"{f(res.left_deg, '.2f', '°')} / {f(res.right_deg, '.2f', '°')}"),
         ("fit R²", f(res.r_squared, ".4f")),
+        ("heap shape", res.heap_shape),
         ("AoR (height/diameter)", f(res.height_diameter_deg, ".2f", "°")),
-        ("AoR (line fit, 20-80 % of the height)", f(res.line_fit_deg, ".2f", "°")),
+        ("AoR (line fit, 20-80 % of the height)", f(res.line_fit_deg, ".2f", "°")
+         + (" (the fallback: cut above the inflection points)"
+            if res.heap_shape == "truncated_above_inflection" else "")),
         ("particles: start / heap / fell off / in funnel",
          f"{res.n_particles} / {res.n_heap} / {res.n_removed} / {res.n_in_funnel}"),
         ("stopped because", res.stopped_because
          + (f" (quiet since {res.settled_time_s:.3f} s)" if res.settled_time_s is not None else "")),
         ("simulated time", f"{res.simulated_time_s:.3f} s in {res.steps} steps of {res.dt_s:.3g} s"),
-        ("wall time", f"{res.wall_time_s:.1f} s"),
+        ("wall time", f"{res.wall_time_s:.1f} s ({res.engine_runs} engine run)"),
     ]
     for k, v in rows:
         table.add_row(k, v)
