@@ -104,8 +104,9 @@ def test_insert_checks_walls_materials_and_time_step():
     assert sim.insert([0.01, 0, R], R, "rubber").tolist() == [1]   # touching is fine
 
 
-def test_checkpoint_across_insertions_continues_bit_identically(tmp_path):
-    sim = sticking_pair()
+@pytest.mark.parametrize("cell_order", [False, True])
+def test_checkpoint_across_insertions_continues_bit_identically(tmp_path, cell_order):
+    sim = sticking_pair(cell_order=cell_order)
     rng = np.random.default_rng(9)
     sim.run(100 * sim.dt)
     rain(sim, rng)

@@ -134,7 +134,8 @@ class Simulation:
     cell_order : bool, optional
         Keep the state arrays sorted by neighbour cell (re-sorted every
         ``SORT_EVERY`` rebuilds) for memory locality; about 2× faster force loops on a
-        large packing given in random order. Default: on from 4000 particles. Public
+        large packing given in random order. Default: on from 4000 particles (also when
+        insertions bring the run there). Public
         arrays and outputs are always in the original particle order.
     overlap_tolerance : float
         Largest initial overlap accepted, as a fraction of the smaller radius (sphere–sphere)
@@ -270,6 +271,7 @@ class Simulation:
             "active": np.ones(n, bool),
         }
         state["ids"] = np.arange(n, dtype=np.int64)
+        self._cell_order_auto = cell_order is None    # re-decided as insertions add particles
         if cell_order is None:
             cell_order = n >= PARALLEL_MIN_PARTICLES
         self._init_common(state, table, wa, dt=dt, skin=float(skin), domain_lo=domain_lo,
@@ -635,6 +637,8 @@ class Simulation:
         self._n_ids += m
         if float(rad[ok].max()) > r_max_old:
             self._update_reach()                    # a larger sphere reaches further
+        if self._cell_order_auto and self._n_ids >= PARALLEL_MIN_PARTICLES:
+            self.cell_order = True
         with self._threads(None):
             self._rebuild()
         return out
@@ -848,7 +852,7 @@ class Simulation:
             "interactions": [asdict(ip) for ip in self.interactions],
             "dt": self.dt, "skin": self.skin, "rolling_model": self.rolling_model,
             "rolling_damping": self.rolling_damping, "speed_limit": self.speed_limit,
-            "cell_order": self.cell_order,
+            "cell_order": self.cell_order, "cell_order_auto": self._cell_order_auto,
             "pending": None if self._pending is None else [float(self._pending[0]),
                                                            float(self._pending[1]),
                                                            int(self._pending[2]),
@@ -893,6 +897,7 @@ class Simulation:
         self.step_count = int(meta["step_count"])
         self.n_removed = int(meta["n_removed"])
         self._n_ids = int(meta.get("n_ids", self._x.shape[0]))
+        self._cell_order_auto = bool(meta.get("cell_order_auto", False))
         self.overlap_tolerance = float(meta.get("overlap_tolerance", OVERLAP_TOLERANCE))  # "inf" too
         self.n_rebuilds = int(meta["n_rebuilds"])
         self._x_ref = np.ascontiguousarray(arrays["x_ref"])
