@@ -90,3 +90,31 @@ def test_packed_fill_pours():
     pour = simulate_pour(cfg)
     assert pour.n_inserted == 150 and pour.engine_runs == 1
     assert np.any(pour.position[:, 2] < cfg.funnel.outlet_height)  # some have left the funnel
+
+
+def test_rim_occupancy_counts_resting_spheres_on_the_outer_ring():
+    from demcal.scenes.repose import rim_occupancy
+
+    cfg = build_config(preset="quick")                       # 40 mm disc, 1 mm spheres
+    r = 1e-3
+    n = int(np.pi * 0.04 / (2 * r))                          # spheres to line the whole rim
+    a = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    ring = np.c_[(0.02 - r) * np.cos(a), (0.02 - r) * np.sin(a), np.full(n, r)]
+    still = np.zeros((n, 3))
+    radii = np.full(n, r)
+    assert rim_occupancy(cfg, ring, radii, still) == pytest.approx(1.0, abs=0.02)
+    half = a < np.pi
+    assert rim_occupancy(cfg, ring[half], radii[half], still[half]) == pytest.approx(0.5, abs=0.02)
+    moving = np.tile([0.0, 0.0, -0.5], (n, 1))               # falling past: not the heap's foot
+    assert rim_occupancy(cfg, ring, radii, moving) == 0.0
+    inner = ring * [0.5, 0.5, 1.0]                           # resting, but well inside the rim
+    assert rim_occupancy(cfg, inner, radii, still) == 0.0
+
+
+def test_stop_feed_is_checked():
+    assert build_config(preset="paper").particles.stop_feed == "rim"
+    assert build_config(preset="quick").particles.stop_feed == "count"
+    with pytest.raises(InputError, match="stop_feed"):
+        build_config(preset="quick", sets=["particles.stop_feed=never"])
+    with pytest.raises(InputError, match="rim_fraction"):
+        build_config(preset="quick", sets=["particles.rim_fraction=0"])
