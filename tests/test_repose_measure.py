@@ -138,3 +138,24 @@ def test_a_column_is_a_tower_not_a_failure():
     m = measure_heap(c, r, disc_diameter=0.04)
     assert m.heap_shape == "tower" and "tower" in m.note
     assert m.height_diameter_deg > 60.0
+
+
+def test_overhang_profile_is_the_outer_envelope_a_photo_sees():
+    """A column with a ledge sticking out 8 mm high: beneath the ledge there is no material,
+    but the side view (as a photo's upper contour) runs along the ledge's top."""
+    from demcal.aor import heap_profile
+    from demcal.aor.image import image_profile
+    from demcal.aor.render import silhouette_image
+
+    c, _ = sphere_heap(lambda rho: np.where(rho < 6.0, 20.0, 0.0), 1e-3, 12.0)
+    ledge = np.c_[np.arange(7e-3, 15e-3, 2e-3), np.zeros(4), np.full(4, 8e-3)]  # touching
+    c = np.vstack([c, ledge])
+    r = np.full(len(c), 1e-3)
+    prof = heap_profile(c, r, pixel_mm=0.25, azimuths_deg=(0.0,))
+    x0 = c[:, 0].mean() * 1e3                       # the profile is centred on the centroid
+    under = np.abs(prof.x_mm - (11.0 - x0)) < 0.2   # over the ledge, where the foot is empty
+    assert np.all(prof.y_mm[under] > 8.5)
+    img, _ = silhouette_image(c, r, mm_per_px=0.25, azimuth_deg=0.0)
+    photo = image_profile(np.where(img, 0, 255).astype(np.uint8), mm_per_px=0.25).profile
+    assert prof.height_mm == pytest.approx(photo.height_mm, abs=0.25)
+    assert prof.base_width_mm == pytest.approx(photo.base_width_mm, abs=0.5)
