@@ -159,3 +159,19 @@ def test_overhang_profile_is_the_outer_envelope_a_photo_sees():
     photo = image_profile(np.where(img, 0, 255).astype(np.uint8), mm_per_px=0.25).profile
     assert prof.height_mm == pytest.approx(photo.height_mm, abs=0.25)
     assert prof.base_width_mm == pytest.approx(photo.base_width_mm, abs=0.5)
+
+
+def test_side_view_draws_the_per_flank_fit_through_the_fit_object(tmp_path, monkeypatch):
+    from demcal.aor.fit import GaussianAoR
+
+    c, r = cone_heap(30)
+    h = 0.03 * math.tan(math.radians(30))
+    keep = (c[:, 0] <= 0) | (c[:, 2] <= h - c[:, 0] * math.tan(math.radians(45)))
+    m = measure_heap(c[keep], r[keep], azimuths_deg=(0.0,), per_flank=True)
+    drawn = []
+    real = GaussianAoR.evaluate
+    monkeypatch.setattr(GaussianAoR, "evaluate",
+                        lambda self, x: drawn.append(np.asarray(x)) or real(self, x))
+    plot_heap_side(c[keep], r[keep], m, tmp_path / "side.png", disc_diameter=0.06)
+    assert drawn and drawn[0].size == 400            # the curve is the fit's own (split) Gaussian
+    assert (tmp_path / "side.png").is_file()
