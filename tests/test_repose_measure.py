@@ -175,3 +175,11 @@ def test_side_view_draws_the_per_flank_fit_through_the_fit_object(tmp_path, monk
     plot_heap_side(c[keep], r[keep], m, tmp_path / "side.png", disc_diameter=0.06)
     assert drawn and drawn[0].size == 400            # the curve is the fit's own (split) Gaussian
     assert (tmp_path / "side.png").is_file()
+
+
+def test_a_low_flat_topped_heap_is_a_dome():
+    # two layers of spheres, 20 mm across: height/diameter 22°, no Gaussian flank to fit
+    c, r = sphere_heap(lambda rho: np.where(rho < 10.0, 4.0, 0.0), 1e-3, 40.0)
+    m = measure_heap(c, r, disc_diameter=0.04)
+    assert m.fit is None and m.heap_shape == "dome" and "low heap" in m.note
+    assert m.height_diameter_deg < 45.0

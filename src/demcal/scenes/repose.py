@@ -59,7 +59,7 @@ class ReposeResult:
     dt_s: float
     seed: int
     n_inserted: int = 0              # got into the funnel (factory; = n_particles normally)
-    heap_shape: str = "heap"         # heap | truncated_above_inflection | tower | flat | none
+    heap_shape: str = "heap"         # heap | truncated_above_inflection | tower | dome | flat | none
     engine_runs: int = 1
     notes: list[str] = field(default_factory=list)  # jams, failed fits, engine warnings
     out_dir: str | None = None
@@ -417,9 +417,12 @@ def heap_selection(cfg: ReposeConfig, centres: np.ndarray, radii: np.ndarray) ->
 
 
 #: heap_shape values of an AoR run (DESIGN §8 result.json).
-HEAP_SHAPES = ("heap", "truncated_above_inflection", "tower", "flat", "none")
+HEAP_SHAPES = ("heap", "truncated_above_inflection", "tower", "dome", "flat", "none")
 #: Above this height/diameter angle (deg) a heap is a tower, whatever the fit says.
 TOWER_HD_DEG = 60.0
+#: A heap the Gaussian refuses (the rim not cutting it) is a tower above this
+#: height/diameter angle (deg), a low dome below it.
+STEEP_HD_DEG = 45.0
 
 
 @dataclass
@@ -429,8 +432,10 @@ class HeapMeasurement:
     ``heap_shape`` is "heap" (the Gaussian fit measures it), "truncated_above_inflection"
     (the disc rim cuts the flanks above the fit's inflection points: the Gaussian angle is
     undefined and ``fallback = "line_fit"`` gives the line fit instead), "tower"
-    (height/diameter above ``TOWER_HD_DEG`` or the Gaussian refuses a heap that the rim
-    does not cut), "flat" or "none" (nothing on the disc). ``edge_mm`` holds the heights
+    (height/diameter above ``TOWER_HD_DEG``, or the Gaussian refuses a heap that the rim
+    does not cut and height/diameter is above ``STEEP_HD_DEG``), "dome" (the Gaussian
+    refuses a low heap the rim does not cut: a few layers of spheres, most ran off),
+    "flat" or "none" (nothing on the disc). ``edge_mm`` holds the heights
     where the profile ends, left and right (mm).
     """
 
@@ -504,12 +509,17 @@ def measure_heap(centres: np.ndarray, radii: np.ndarray, *, pixel_mm: float = 0.
         fit = None
         keep = (profile.x_mm > profile.x_mm[0] + d_mm) & (profile.x_mm < profile.x_mm[-1] - d_mm)
         line_profile = Profile(profile.x_mm[keep], profile.y_mm[keep])
-    elif fit is None or hd > TOWER_HD_DEG:
+    elif hd > TOWER_HD_DEG or (fit is None and hd > STEEP_HD_DEG):
         shape = "tower"
         why = (f"height/diameter {hd:.1f}° is above {TOWER_HD_DEG:.0f}°" if hd > TOWER_HD_DEG
-               else "the Gaussian fit refuses it")
+               else f"the Gaussian fit refuses it (height/diameter {hd:.1f}°)")
         note = (f"heap_shape tower: {why}; a column, not a heap the Gaussian method describes "
                 "(height/diameter and line fit recorded)")
+    elif fit is None:
+        shape = "dome"
+        note = (f"heap_shape dome: the Gaussian fit refuses a low heap "
+                f"({profile.height_mm / d_mm:.1f} sphere diameters high, height/diameter "
+                f"{hd:.1f}°) that the rim does not cut (height/diameter and line fit recorded)")
     try:
         # on a cut heap: what is left of the flanks, from the cut up to 90 % of the height
         line = line_fit_aor(line_profile, height_range=(0.2, 0.9) if fallback else (0.2, 0.8))
@@ -577,9 +587,9 @@ def plot_heap_side(centres: np.ndarray, radii: np.ndarray, measurement: HeapMeas
     elif measurement.heap_shape == "truncated_above_inflection":
         head = "cut above its inflection points" + (
             f": line fit {line.angle_deg:.1f}° (fallback)" if line is not None else "")
-    elif measurement.heap_shape == "tower":
-        head = "tower" + (f": height/diameter {measurement.height_diameter_deg:.1f}°"
-                          if math.isfinite(measurement.height_diameter_deg) else "")
+    elif measurement.heap_shape in ("tower", "dome"):
+        head = measurement.heap_shape + (f": height/diameter {measurement.height_diameter_deg:.1f}°"
+                                         if math.isfinite(measurement.height_diameter_deg) else "")
     else:
         head = measurement.error or "no fit"
     ax.set_title(f"{title}: {head}" if title else head, fontsize=10)
