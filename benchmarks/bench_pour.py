@@ -78,10 +78,12 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--other", type=Path, help="src/ of another tree to compare (e.g. the restart code)")
     ap.add_argument("--other-label", default="other")
+    ap.add_argument("--seeds", type=int, nargs="+", default=list(SEEDS))
+    ap.add_argument("--gammas", type=float, nargs="+", default=list(GAMMAS))
     ap.add_argument("--no-write", action="store_true")
     args = ap.parse_args()
     trees = [(SRC, "insertion")] + ([(args.other, args.other_label)] if args.other else [])
-    rows = [one(src, label, g, s) for src, label in trees for g in GAMMAS for s in SEEDS]
+    rows = [one(src, label, g, s) for src, label in trees for g in args.gammas for s in args.seeds]
     load = os.getloadavg()[0]
     lines = [f"## {SECTION}", "",
              f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; quick preset, one numba thread "
@@ -95,7 +97,7 @@ def main() -> None:
                      f"{r['wall']:.1f} |")
     lines += ["", "| pour | γ J/m² | Gaussian ° (mean ± sd) | H/D ° | line fit ° |", "|---|---:|---|---|---|"]
     for _, label in trees:
-        for g in GAMMAS:
+        for g in args.gammas:
             sel = [r for r in rows if r["code"] == label and r["gamma"] == g]
             lines.append(f"| {label} | {g} | {_mean_sd([r['angle'] for r in sel])} | "
                          f"{_mean_sd([r['hd'] for r in sel])} | {_mean_sd([r['line'] for r in sel])} |")
