@@ -79,7 +79,7 @@ def _pair_sim(gamma, radius=2e-3, against="sphere"):
                          rolling_friction=0.1, surface_energy=gamma)
     if against == "plane":     # a steel plane x = 0 facing +x, the sphere on its +x side
         ipw = InteractionPair(("soil", "steel"), 0.5, 0.5, 0.1, surface_energy=gamma)
-        ps = ParticleSet(position=[[-1.0, 0, 0], [radius + 1e-3, 0, 0]], radius=[radius, radius],
+        ps = ParticleSet(position=[[1.0, 0, 0], [radius + 1e-3, 0, 0]], radius=[radius, radius],
                          material="soil", fixed=[True, False])
         return Simulation([SOIL, STEEL], [ip, ipw], ps,
                           [PlaneWall(point=(0, 0, 0), normal=(1, 0, 0), material="steel")],
@@ -91,7 +91,7 @@ def _pair_sim(gamma, radius=2e-3, against="sphere"):
 
 def _force_on_second(sim, delta):
     r = sim._radius
-    if sim._wa.kind.size:      # against the plane x = 0 (particle 0 is parked far away)
+    if sim._wa.kind.size:      # against the plane x = 0 (particle 0 is parked 1 m in front)
         sim._x[1] = (r[1] - delta, 0.0, 0.0)
     else:
         sim._x[1] = (r[0] + r[1] - delta, 0.0, 0.0)

@@ -140,7 +140,8 @@ class Simulation:
     overlap_tolerance : float
         Largest initial overlap accepted, as a fraction of the smaller radius (sphere–sphere)
         or of the radius (sphere–wall); default 0.05. A particle outside the domain box or
-        behind a plane wall is always an error (:mod:`demcal.dem.placement`).
+        behind a plane wall is an error too (:mod:`demcal.dem.placement`); ``math.inf``
+        switches off all but the domain check.
 
     Spheres can be added during a run with :meth:`insert`; they get the ids that follow.
     """
