@@ -181,5 +181,5 @@ def test_a_low_flat_topped_heap_is_a_dome():
     # two layers of spheres, 20 mm across: height/diameter 22°, no Gaussian flank to fit
     c, r = sphere_heap(lambda rho: np.where(rho < 10.0, 4.0, 0.0), 1e-3, 40.0)
     m = measure_heap(c, r, disc_diameter=0.04)
-    assert m.fit is None and m.heap_shape == "dome" and "low heap" in m.note
+    assert m.fit is None and m.heap_shape == "dome" and "no inflection point" in m.note
     assert m.height_diameter_deg < 45.0

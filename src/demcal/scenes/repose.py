@@ -517,9 +517,10 @@ def measure_heap(centres: np.ndarray, radii: np.ndarray, *, pixel_mm: float = 0.
                 "(height/diameter and line fit recorded)")
     elif fit is None:
         shape = "dome"
-        note = (f"heap_shape dome: the Gaussian fit refuses a low heap "
+        note = (f"heap_shape dome: the Gaussian fit refuses a heap the rim does not cut "
                 f"({profile.height_mm / d_mm:.1f} sphere diameters high, height/diameter "
-                f"{hd:.1f}°) that the rim does not cut (height/diameter and line fit recorded)")
+                f"{hd:.1f}°): no inflection point inside its profile (height/diameter and "
+                "line fit recorded)")
     try:
         # on a cut heap: what is left of the flanks, from the cut up to 90 % of the height
         line = line_fit_aor(line_profile, height_range=(0.2, 0.9) if fallback else (0.2, 0.8))
