@@ -434,7 +434,9 @@ class HeapMeasurement:
     undefined and ``fallback = "line_fit"`` gives the line fit instead), "tower"
     (height/diameter above ``TOWER_HD_DEG``, or the Gaussian refuses a heap that the rim
     does not cut and height/diameter is above ``STEEP_HD_DEG``), "dome" (the Gaussian
-    refuses a low heap the rim does not cut: a few layers of spheres, most ran off),
+    refuses a heap the rim does not cut, height/diameter at most ``STEEP_HD_DEG``: no
+    inflection point inside the profile — a few layers left after most spheres ran off,
+    or a dome with a steep edge at the rim),
     "flat" or "none" (nothing on the disc). ``edge_mm`` holds the heights
     where the profile ends, left and right (mm).
     """
