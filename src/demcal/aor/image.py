@@ -72,6 +72,7 @@ class PhotoProfile:
     preview_extent: tuple[float, float, float, float]
     flank: str = "both"
     flank_reason: str = ""
+    detected_flank: str = "both"
     roi: tuple[int, int, int, int] | None = None
     segmentation: str = "gray"
     segmentation_tried: tuple = ()
@@ -338,7 +339,7 @@ def _preview_factor(shape: tuple[int, int]) -> int:
 
 
 def _detect_flank(vb: np.ndarray, ub_col_end: tuple[bool, bool]) -> tuple[str, str]:
-    """Which flank(s) a profile shows: ("both"|"left"|"right", why) for ``flank="auto"``.
+    """Which flank(s) a profile shows: ("both"|"left"|"right", why), for ``flank="auto"``.
 
     A half heap has its crest at one end, where a wall (or the ROI's edge) cuts it:
     crest within :data:`HALF_CREST_FRACTION` of the width from that end, and the end
@@ -352,7 +353,7 @@ def _detect_flank(vb: np.ndarray, ub_col_end: tuple[bool, bool]) -> tuple[str, s
         if abs(k - idx) <= near and vb[idx] >= HALF_WALL_HEIGHT * crest:
             at_edge = ub_col_end[0] if end == "left" else ub_col_end[1]
             where = f"the region's {end} edge" if at_edge else f"a vertical wall on the {end}"
-            return flank, f"half heap detected: its crest meets {where}; {flank} flank measured"
+            return flank, f"its crest meets {where}"
     return "both", "both flanks present"
 
 
@@ -478,8 +479,11 @@ def image_profile(gray: np.ndarray, *, base_diameter_mm: float | None = None,
     u_mid = 0.5 * (ub[0] + ub[-1])
 
     at_edge = (cs.start == 0, cs.stop == w)
+    detected, why = _detect_flank(vb, at_edge)
     if flank == "auto":
-        flank_used, flank_reason = _detect_flank(vb, at_edge)
+        flank_used = detected
+        flank_reason = (why if detected == "both"
+                        else f"half heap detected: {why}; {detected} flank measured")
     else:
         flank_used, flank_reason = flank, f"{flank} flank{'s' if flank == 'both' else ''} given"
     # The wall side of a half heap meets the edge by nature; the toe side must show its foot.
@@ -504,6 +508,9 @@ def image_profile(gray: np.ndarray, *, base_diameter_mm: float | None = None,
     for side, hit in (("left", at_edge[0]), ("right", at_edge[1])):
         if hit and side != wall:
             warns.append(f"the heap mask touches the {side} side of the {region}")
+    if flank == "both" and detected != "both":
+        warns.append(f"this looks like a half heap ({why}): use --flank {detected} or "
+                     "--flank auto")
     if n_overhang > max(2, 0.01 * width):
         warns.append(f"the contour has overhangs ({n_overhang} columns with background under "
                      "the top edge): the upper contour may not be the heap's surface")
@@ -515,6 +522,7 @@ def image_profile(gray: np.ndarray, *, base_diameter_mm: float | None = None,
                         shape=(H, W), base_width_px=width_px, height_px=float(vb.max()),
                         base_px=base_px, u_mid_px=u_mid, preview=pv,
                         preview_extent=extent, flank=flank_used, flank_reason=flank_reason,
+                        detected_flank=detected,
                         roi=box, segmentation=seg.method, segmentation_tried=seg.tried,
                         warnings=tuple(warns), mask=diag.mask, mask_extent=diag.mask_extent)
 

@@ -1,0 +1,232 @@
+"""Photos → angles for ``demcal aor image``: each photo measured on its own, failures kept.
+
+One photo gives one record (a dict, JSON-ready) with the keys of DESIGN §8 —
+``path``, ``angle_deg``, ``left_deg``, ``right_deg``, ``r_squared``, ``method``,
+``tilt_deg``, ``mm_per_px`` and the others of :func:`demcal.aor.measure.measure_profile`
+— and ``flank``, ``roi``, ``segmentation`` and ``warnings``. A photo that cannot be
+measured gives a record with ``error`` and ``angle_deg: null``; the batch goes on.
+The mean and sd are over the photos measured, with their number ``n``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+from demcal.aor.fit import half_gaussian_aor, height_run_aor, line_fit_flank
+from demcal.aor.image import FLANKS, PhotoDiagnostics, PhotoProfile, photo_profile
+from demcal.aor.measure import measure_profile, summarize
+from demcal.aor.segment import METHODS
+from demcal.errors import InputError
+
+__all__ = ["PhotoOptions", "PhotoResult", "measure_half_profile", "measure_one",
+           "measure_batch", "fit_warnings", "ANGLE_RANGE_DEG", "MIN_R_SQUARED"]
+
+#: Angles outside this range (degrees) are flagged as implausible for a heap.
+ANGLE_RANGE_DEG = (10.0, 70.0)
+#: A Gaussian fit with a lower R² is flagged.
+MIN_R_SQUARED = 0.95
+
+
+def _finite(v) -> float | None:
+    return float(v) if v is not None and math.isfinite(v) else None
+
+
+@dataclass(frozen=True)
+class PhotoOptions:
+    """How to measure photos; validated on creation (a bad option is an :class:`InputError`).
+
+    Scale (exactly one): ``base_diameter_mm`` (visible base width, mm; for a half heap
+    the run from wall to toe) or ``mm_per_px``. ``roi`` is ``(x0, y0, x1, y1)`` in
+    original pixels (x1, y1 exclusive); ``background_xy`` an (x, y) pixel of background.
+    The rest as in :func:`demcal.aor.image.photo_profile`.
+    """
+
+    base_diameter_mm: float | None = None
+    mm_per_px: float | None = None
+    per_flank: bool = False
+    threshold: float | None = None
+    heap: str = "auto"
+    tilt_deg: float | None = None
+    correct_tilt: bool = True
+    base_row: float | None = None
+    roi: tuple[int, int, int, int] | None = None
+    flank: str = "both"
+    segmentation: str = "auto"
+    background_xy: tuple[float, float] | None = None
+
+    def __post_init__(self) -> None:
+        if self.base_diameter_mm is not None and self.mm_per_px is not None:
+            raise InputError("give one scale, not both: --base-diameter-mm or --mm-per-px")
+        if self.base_diameter_mm is None and self.mm_per_px is None:
+            raise InputError("give a scale: --base-diameter-mm D or --mm-per-px S")
+        for name, v in (("--base-diameter-mm", self.base_diameter_mm),
+                        ("--mm-per-px", self.mm_per_px)):
+            if v is not None and not math.isfinite(v):
+                raise InputError(f"{name} must be finite, got {v}")
+            if v is not None and v <= 0:
+                raise InputError(f"{name} must be a positive number, got {v}")
+        for name, v in (("--threshold", self.threshold), ("--tilt-deg", self.tilt_deg),
+                        ("--base-row", self.base_row)):
+            if v is not None and not math.isfinite(v):
+                raise InputError(f"{name} must be finite, got {v}")
+        if self.tilt_deg is not None and abs(self.tilt_deg) >= 45.0:
+            raise InputError(f"--tilt-deg must lie between -45 and 45 degrees, got "
+                             f"{self.tilt_deg}")
+        if self.heap not in ("auto", "dark", "light"):
+            raise InputError(f"--heap must be auto, dark or light, got {self.heap!r}")
+        if self.flank not in FLANKS:
+            raise InputError(f"--flank must be one of {', '.join(FLANKS)}; got {self.flank!r}")
+        if self.segmentation not in ("auto", *METHODS):
+            raise InputError(f"--segmentation must be auto, {', '.join(METHODS)}; got "
+                             f"{self.segmentation!r}")
+        if self.per_flank and self.flank in ("left", "right"):
+            raise InputError("--per-flank needs both flanks; with --flank left|right the one "
+                             "flank has its own fit already")
+        if self.background_xy is not None and not all(math.isfinite(v)
+                                                      for v in self.background_xy):
+            raise InputError(f"--background must be finite, got {self.background_xy}")
+
+
+@dataclass
+class PhotoResult:
+    """One photo's outcome: its ``record``; on success the profile and fit, else ``error``."""
+
+    path: str
+    record: dict
+    photo: PhotoProfile | None = None
+    fit: object | None = None
+    error: str | None = None
+    diagnostics: PhotoDiagnostics = field(default_factory=PhotoDiagnostics)
+
+    @property
+    def ok(self) -> bool:
+        return self.error is None
+
+
+def measure_half_profile(profile, flank: str) -> tuple[object, dict]:
+    """All one-flank estimators on a half heap's profile: (the half-Gaussian fit, a record).
+
+    The record has the keys of :func:`demcal.aor.measure.measure_profile`; the
+    missing flank's angles are None, ``height_diameter_deg`` is None and
+    ``height_run_deg`` holds ``arctan(H / run)``; ``base_width_mm`` is the run.
+    """
+    fit = half_gaussian_aor(profile, flank)
+    hr = height_run_aor(profile, flank)
+    try:
+        line_deg = line_fit_flank(profile, flank)[0]
+    except InputError:
+        line_deg = math.nan
+    x0, x1 = fit.x_range_mm
+    rec = {
+        "angle_deg": fit.angle_deg,
+        "left_deg": _finite(fit.left_deg),
+        "right_deg": _finite(fit.right_deg),
+        "r_squared": fit.r_squared,
+        "method": "gaussian",
+        "per_flank": False,
+        "height_mm": profile.height_mm,
+        "base_width_mm": float(x1 - x0),
+        "height_diameter_deg": None,
+        "height_run_deg": hr,
+        "line_left_deg": _finite(line_deg) if flank == "left" else None,
+        "line_right_deg": _finite(line_deg) if flank == "right" else None,
+        "fit": {"y0": fit.y0, "H": fit.H, "xc": fit.xc, "w": fit.w, "pinned": "xc"},
+        "stderr": {k: _finite(v) for k, v in fit.stderr.items()},
+        "n_points": fit.n_points,
+    }
+    return fit, rec
+
+
+def fit_warnings(rec: dict) -> list[str]:
+    """Warnings from a measured record: an angle outside 10-70°, R² below 0.95."""
+    out = []
+    lo, hi = ANGLE_RANGE_DEG
+    for key in ("left_deg", "right_deg"):
+        a = rec.get(key)
+        if a is not None and not (lo <= a <= hi):
+            side = key.split("_")[0]
+            out.append(f"the {side} angle {a:.1f}° is outside {lo:.0f}-{hi:.0f}°: "
+                       "is the mask the heap?")
+    r2 = rec.get("r_squared")
+    if r2 is not None and r2 < MIN_R_SQUARED:
+        out.append(f"R² = {r2:.3f} < {MIN_R_SQUARED}: the fit does not follow the contour")
+    return out
+
+
+def _segmentation_record(pp: PhotoProfile | None, diag: PhotoDiagnostics) -> dict | None:
+    if pp is None:
+        return None if diag.segmentation is None else {"method": diag.segmentation}
+    return {"method": pp.segmentation, "tried": list(pp.segmentation_tried)}
+
+
+def measure_one(path, opts: PhotoOptions) -> PhotoResult:
+    """Measure one photo; a problem with this photo is recorded, not raised."""
+    diag = PhotoDiagnostics(path=str(path))
+    pp = fit = None
+    try:
+        pp = photo_profile(path, base_diameter_mm=opts.base_diameter_mm,
+                           mm_per_px=opts.mm_per_px, threshold=opts.threshold, heap=opts.heap,
+                           tilt_deg=opts.tilt_deg, correct_tilt=opts.correct_tilt,
+                           base_row=opts.base_row, roi=opts.roi, flank=opts.flank,
+                           segmentation=opts.segmentation, background_xy=opts.background_xy,
+                           diagnostics=diag)
+        try:
+            if pp.flank == "both":
+                fit, m = measure_profile(pp.profile, per_flank=opts.per_flank)
+                m["height_run_deg"] = None
+            else:
+                fit, m = measure_half_profile(pp.profile, pp.flank)
+        except InputError as exc:
+            hint = ""
+            if pp.flank == "both" and pp.detected_flank != "both":
+                hint = (f" (it looks like a half heap showing its {pp.detected_flank} flank: "
+                        f"use --flank {pp.detected_flank} or --flank auto)")
+            raise InputError(f"{path}: {exc}{hint}") from None
+    except InputError as exc:
+        rec = {"path": str(path), "error": str(exc), "angle_deg": None, "left_deg": None,
+               "right_deg": None, "r_squared": None, "method": "gaussian",
+               "flank": pp.flank if pp is not None else opts.flank,
+               "roi": list(diag.roi) if diag.roi else None,
+               "segmentation": _segmentation_record(pp, diag), "warnings": []}
+        return PhotoResult(str(path), rec, pp, None, str(exc), diag)
+    head = ("angle_deg", "left_deg", "right_deg", "r_squared", "method", "per_flank")
+    rec = {
+        "path": str(path),
+        **{k: m[k] for k in head},
+        "tilt_deg": pp.tilt_deg,
+        "mm_per_px": pp.mm_per_px,
+        "threshold": pp.threshold,
+        "heap": "dark" if pp.heap_is_dark else "light",
+        **{k: v for k, v in m.items() if k not in head},
+        "flank": pp.flank,
+        "flank_reason": pp.flank_reason,
+        "roi": list(pp.roi) if pp.roi else None,
+        "segmentation": _segmentation_record(pp, diag),
+        "warnings": [*pp.warnings, *fit_warnings(m)],
+    }
+    return PhotoResult(str(path), rec, pp, fit, None, diag)
+
+
+def measure_batch(paths: Sequence, opts: PhotoOptions,
+                  progress: Callable[[int, str], None] | None = None
+                  ) -> tuple[dict, list[PhotoResult]]:
+    """Measure each photo independently: ({"photos", "mean_deg", "sd_deg", "n", "n_failed"}, results).
+
+    ``mean_deg`` and ``sd_deg`` (ddof = 1; None below two) are over the photos
+    measured, ``n`` of them; ``mean_deg`` is None when none was. ``progress(i, path)``
+    is called after each photo.
+    """
+    if not paths:
+        raise InputError("no photo given")
+    results = []
+    for i, p in enumerate(paths):
+        results.append(measure_one(p, opts))
+        if progress is not None:
+            progress(i + 1, str(p))
+    angles = [r.record["angle_deg"] for r in results if r.ok]
+    mean, sd = summarize(angles) if angles else (None, None)
+    summary = {"photos": [r.record for r in results], "mean_deg": mean, "sd_deg": sd,
+               "n": len(angles), "n_failed": len(results) - len(angles)}
+    return summary, results
