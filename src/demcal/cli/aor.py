@@ -20,16 +20,34 @@ def _fmt(v, nd=2) -> str:
     return "—" if v is None else f"{v:.{nd}f}"
 
 
+def _ints(text: Optional[str], n: int, name: str, kind=int):
+    """Parse "a,b,..." (n numbers) of an option; None stays None."""
+    if text is None:
+        return None
+    parts = [t.strip() for t in text.replace(";", ",").split(",")]
+    try:
+        vals = tuple(kind(float(t)) if kind is int and float(t).is_integer() else kind(t)
+                     for t in parts)
+    except (ValueError, OverflowError):
+        raise InputError(f"{name} must be {n} {'integers' if kind is int else 'numbers'} "
+                         f"separated by commas, got {text!r}") from None
+    if len(vals) != n:
+        raise InputError(f"{name} needs {n} comma-separated values, got {len(vals)}: {text!r}")
+    return vals
+
+
 @aor_app.command("image")
 def image(
     photos: list[Path] = typer.Argument(..., help="Side-view photo(s) of heaps (PNG/JPEG/TIFF); "
                                                   "several = replicates, reported with mean and sd."),
     base_diameter_mm: Optional[float] = typer.Option(
-        None, "--base-diameter-mm", help="Visible base width of the heap in mm (the disc diameter)."),
+        None, "--base-diameter-mm", help="Visible base width of the heap in mm (the disc diameter; "
+                                         "for a half heap the run from the wall to the toe)."),
     mm_per_px: Optional[float] = typer.Option(None, "--mm-per-px", help="Scale in mm per pixel."),
     plot: Optional[Path] = typer.Option(
         None, "--plot", help="Write a PNG: each photo with contour, fit, inflection points, "
-                             "tangents and angles."),
+                             "tangents and angles (or its mask and error if it failed). An "
+                             "existing directory gets one DIR/<photo>_fit.png per photo."),
     as_json: bool = typer.Option(False, "--json", help="Print the results as JSON."),
     per_flank: bool = typer.Option(False, "--per-flank",
                                    help="Fit each flank with its own width (left and right differ)."),
@@ -42,28 +60,93 @@ def image(
                                  help="Keep the image horizontal as the base direction."),
     base_row: Optional[float] = typer.Option(
         None, "--base-row", help="Image row of a horizontal base line, instead of measuring it."),
+    roi: Optional[str] = typer.Option(
+        None, "--roi", help="Region of interest X0,Y0,X1,Y1 in pixels of the photo (X1, Y1 "
+                            "exclusive): measure only there (a funnel, stand or other panel "
+                            "outside)."),
+    flank: str = typer.Option(
+        "both", "--flank", help="Flanks in view: both, left (the heap rises to a crest at a "
+                                "wall on its right), right, or auto (detect a half heap)."),
+    segmentation: str = typer.Option(
+        "auto", "--segmentation", help="auto (try the methods, keep the plausible mask), gray "
+                                       "(Otsu on grey) or background (colour distance from the "
+                                       "background)."),
+    background: Optional[str] = typer.Option(
+        None, "--background", help="X,Y: a pixel of the photo that shows background (implies "
+                                   "--segmentation background)."),
 ) -> None:
-    """Measure the angle of repose of heaps in photos (Gaussian inflection method)."""
-    from demcal.aor.measure import measure_photos
+    """Measure the angle of repose of heaps in photos (Gaussian inflection method).
 
-    if base_diameter_mm is not None and mm_per_px is not None:
-        raise InputError("give one scale, not both: --base-diameter-mm or --mm-per-px")
-    if base_diameter_mm is None and mm_per_px is None:
-        raise InputError("give a scale: --base-diameter-mm D or --mm-per-px S")
-    if plot is not None and not plot.parent.exists():
-        raise InputError(f"{plot.parent}: no such directory for --plot")
-    result, pps, fits = measure_photos(
-        photos, base_diameter_mm=base_diameter_mm, mm_per_px=mm_per_px, per_flank=per_flank,
+    Each photo is measured on its own: exit 0 if all were measured, 1 if some failed
+    (their rows show the error), 2 if the input was bad or no photo could be measured.
+    """
+    from demcal.aor.photos import PhotoOptions, measure_batch
+
+    opts = PhotoOptions(
+        base_diameter_mm=base_diameter_mm, mm_per_px=mm_per_px, per_flank=per_flank,
         threshold=threshold, heap=heap, tilt_deg=tilt_deg, correct_tilt=not no_tilt,
-        base_row=base_row)
+        base_row=base_row, roi=_ints(roi, 4, "--roi"), flank=flank, segmentation=segmentation,
+        background_xy=_ints(background, 2, "--background", float))
+    per_photo_plots = plot is not None and plot.is_dir()
+    if plot is not None and not per_photo_plots and not plot.parent.exists():
+        raise InputError(f"{plot.parent}: no such directory for --plot")
+    result, results = _measure_with_progress(photos, opts, measure_batch)
     if plot is not None:
-        from demcal.aor.plot import plot_photo_fits
+        from demcal.aor.plot import plot_path, plot_photo_results
 
-        plot_photo_fits(pps, fits, plot, titles=[p.name for p in photos])
-        result["plot"] = str(plot)
+        if per_photo_plots:
+            for res, rec in zip(results, result["photos"]):
+                out = plot_path(plot, Path(res.path).stem)
+                plot_photo_results([res], out, titles=[Path(res.path).name])
+                rec["plot"] = str(out)
+        else:
+            out = plot_path(plot)
+            plot_photo_results(results, out, titles=[p.name for p in photos])
+            result["plot"] = str(out)
+    errors = [r.error for r in results if not r.ok]
     if as_json:
-        typer.echo(json.dumps(result, indent=2))
-        return
+        typer.echo(json.dumps(_json_safe(result), indent=2))
+    elif result["n"]:
+        _print_table(result, per_flank)
+    if not as_json and plot is not None:
+        paths = ([rec["plot"] for rec in result["photos"]] if per_photo_plots
+                 else [result["plot"]])
+        for p in paths:
+            typer.echo(f"plot: {p}")
+    if errors:
+        if len(errors) == 1 and result["n"] == 0:
+            raise InputError(errors[0])
+        for e in errors:
+            typer.echo(f"error: {e}", err=True)
+        raise typer.Exit(1 if result["n"] else 2)
+
+
+def _json_safe(obj):
+    """NaN/inf → None, recursively (JSON has no NaN)."""
+    import math
+
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_json_safe(v) for v in obj]
+    return obj
+
+
+def _measure_with_progress(photos, opts, measure_batch):
+    """Measure with a progress bar on stderr for batches (none for one photo)."""
+    if len(photos) < 2:
+        return measure_batch(photos, opts)
+    from rich.console import Console
+    from rich.progress import Progress
+
+    with Progress(console=Console(stderr=True), transient=True) as bar:
+        task = bar.add_task("measuring photos", total=len(photos))
+        return measure_batch(photos, opts, progress=lambda i, p: bar.update(task, completed=i))
+
+
+def _print_table(result: dict, per_flank: bool) -> None:
     from rich import box
     from rich.console import Console
     from rich.table import Table
@@ -71,19 +154,31 @@ def image(
     table = Table(title="Angle of repose (Gaussian inflection method"
                         + (", per flank)" if per_flank else ")"),
                   box=box.SIMPLE_HEAD, padding=(0, 1), pad_edge=False)
-    for col in ("photo", "AoR °", "left °", "right °", "R²", "tilt °", "mm/px"):
-        table.add_column(col, justify="left" if col == "photo" else "right", no_wrap=True)
+    for col in ("photo", "AoR °", "left °", "right °", "R²", "tilt °", "mm/px", "flank",
+                "segm."):
+        table.add_column(col, justify="left" if col in ("photo", "flank", "segm.") else "right",
+                         no_wrap=True)
+    notes = []
     for r in result["photos"]:
-        table.add_row(Path(r["path"]).name, _fmt(r["angle_deg"]), _fmt(r["left_deg"]),
-                      _fmt(r["right_deg"]), _fmt(r["r_squared"], 4), _fmt(r["tilt_deg"]),
-                      _fmt(r["mm_per_px"], 4))
+        name = Path(r["path"]).name
+        if r.get("error"):
+            table.add_row(name, "failed", "", "", "", "", "", r.get("flank") or "", "")
+            continue
+        table.add_row(name, _fmt(r["angle_deg"]), _fmt(r["left_deg"]), _fmt(r["right_deg"]),
+                      _fmt(r["r_squared"], 4), _fmt(r["tilt_deg"]), _fmt(r["mm_per_px"], 4),
+                      r["flank"], r["segmentation"]["method"])
+        if r["flank"] != "both" and r.get("flank_reason", "").startswith("half heap"):
+            notes.append(f"{name}: {r['flank_reason']}")
+        notes.extend(f"warning: {name}: {w}" for w in r["warnings"])
     console = Console()
     console.print(table)
-    if len(result["photos"]) > 1:
-        console.print(f"mean {result['mean_deg']:.2f}°  sd {result['sd_deg']:.2f}°  "
-                      f"(n = {len(result['photos'])})")
-    if plot is not None:
-        console.print(f"plot: {plot}")
+    n, n_all = result["n"], len(result["photos"])
+    if n_all > 1:
+        sd = "—" if result["sd_deg"] is None else f"{result['sd_deg']:.2f}°"
+        console.print(f"mean {result['mean_deg']:.2f}°  sd {sd}  (n = {n}"
+                      + (f" of {n_all}; {n_all - n} failed" if n < n_all else "") + ")")
+    for line in notes:
+        console.print(line, markup=False, highlight=False)
 
 
 def _print_single(title: str, rec: dict) -> None:
