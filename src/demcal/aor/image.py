@@ -275,14 +275,19 @@ def _largest_component(mask: np.ndarray) -> tuple[np.ndarray, tuple[slice, slice
 
 
 def _robust_line(c: np.ndarray, r: np.ndarray) -> tuple[float, float]:
-    """Line r = a + b c through points, refitted without outliers (residual > 3 MAD, > 1.5 px)."""
+    """Line r = a + b c through points, refitted without outliers (residual > 3 MAD, > 1.5 px).
+
+    Residuals are taken about their median, so that a block of far outliers (a post
+    under the disc joined to the mask) that drags the first fit off is still rejected.
+    """
     keep = np.ones(c.size, bool)
     a = b = 0.0
-    for _ in range(5):
+    for _ in range(8):
         b, a = np.polyfit(c[keep], r[keep], 1)
         res = r - (a + b * c)
-        mad = float(np.median(np.abs(res[keep] - np.median(res[keep]))))
-        new = np.abs(res) <= max(1.5, 3.0 * 1.4826 * mad)
+        med = float(np.median(res[keep]))
+        mad = float(np.median(np.abs(res[keep] - med)))
+        new = np.abs(res - med) <= max(1.5, 3.0 * 1.4826 * mad)
         if new.sum() < 10 or np.array_equal(new, keep):
             break
         keep = new
@@ -425,8 +430,10 @@ def image_profile(gray: np.ndarray, *, base_diameter_mm: float | None = None,
     span = np.where(cols_any, bottom - top + 1, 0)
     width = int(cols_any.sum())
     solidity = area / max(1, int(span.sum()))
+    # Not solid and small is noise; not solid but large is a heap with things joined to it
+    # (a stand, a funnel): measured, with a warning below.
     if (area < MIN_AREA_FRACTION * h * w or width < MIN_WIDTH_FRACTION * w
-            or solidity < MIN_SOLIDITY):
+            or solidity < 0.5 or (solidity < MIN_SOLIDITY and area < 0.05 * h * w)):
         raise InputError(
             f"{source}: no heap found (largest region: {area} px, {width} px wide, "
             f"solidity {solidity:.2f}; is it blank or noise only?)")
@@ -502,6 +509,9 @@ def image_profile(gray: np.ndarray, *, base_diameter_mm: float | None = None,
     region = "region of interest" if box else "image"
     if not seg.plausible:
         warns.append(f"no segmentation gave a plausible heap mask ({seg.method}: {seg.reason})")
+    if solidity < MIN_SOLIDITY:
+        warns.append(f"the mask is not solid (solidity {solidity:.2f}): other objects are "
+                     "joined to the heap; set --roi")
     if rs.start == 0:
         warns.append(f"the heap mask touches the top of the {region} (is it cut off, or joined "
                      "to the funnel or stand? set --roi)")

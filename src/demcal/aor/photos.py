@@ -180,7 +180,9 @@ def measure_one(path, opts: PhotoOptions) -> PhotoResult:
                 fit, m = measure_half_profile(pp.profile, pp.flank)
         except InputError as exc:
             hint = ""
-            if pp.flank == "both" and pp.detected_flank != "both":
+            if pp.warnings:
+                hint = f" (the mask is doubtful: {pp.warnings[0]})"
+            elif pp.flank == "both" and pp.detected_flank != "both":
                 hint = (f" (it looks like a half heap showing its {pp.detected_flank} flank: "
                         f"use --flank {pp.detected_flank} or --flank auto)")
             raise InputError(f"{path}: {exc}{hint}") from None
@@ -189,7 +191,8 @@ def measure_one(path, opts: PhotoOptions) -> PhotoResult:
                "right_deg": None, "r_squared": None, "method": "gaussian",
                "flank": pp.flank if pp is not None else opts.flank,
                "roi": list(diag.roi) if diag.roi else None,
-               "segmentation": _segmentation_record(pp, diag), "warnings": []}
+               "segmentation": _segmentation_record(pp, diag),
+               "warnings": list(pp.warnings) if pp is not None else []}
         return PhotoResult(str(path), rec, pp, None, str(exc), diag)
     head = ("angle_deg", "left_deg", "right_deg", "r_squared", "method", "per_flank")
     rec = {

@@ -221,9 +221,12 @@ def plausibility(mask: np.ndarray) -> Plausibility:
 
     Criteria, checked in this order: something stands out (largest 4-connected
     component ≥ 0.2 % of the ROI, ≥ 5 % of its width); it does not fill the ROI
-    (bounding box = ROI, or > 90 % of its area); it is solid, not an outline
+    (bounding box = ROI, or > 90 % of its area); it does not reach the ROI's top
+    (a heap stands below it; the background, a stand or a funnel does not); it is
+    solid, not an outline
     (area / Σ column spans ≥ 0.85); it dominates (≥ 2× the next component); and it
-    stands on its base (its widest row lies in its lowest quarter).
+    stands on its base (its widest row is not in its upper 40 %: a post
+    may hang below the disc, but a funnel is widest at its top).
     """
     from demcal.aor.image import MIN_AREA_FRACTION, MIN_SOLIDITY, MIN_WIDTH_FRACTION
 
@@ -251,13 +254,15 @@ def plausibility(mask: np.ndarray) -> Plausibility:
         return Plausibility(False, "nothing heap-sized stands out", **stats)
     if (rs.start == 0 and rs.stop == h and cs.start == 0 and cs.stop == w) or frac > 0.9:
         return Plausibility(False, "the mask fills the region", **stats)
+    if rs.start == 0:
+        return Plausibility(False, "the mask reaches the top of the region", **stats)
     if solidity < MIN_SOLIDITY:
         return Plausibility(False, f"a thin outline, not a solid heap (solidity {solidity:.2f})",
                             **stats)
     if dominance < 2.0:
         return Plausibility(False, "no dominant component", **stats)
     widest = int(np.argmax(comp.sum(axis=1)))
-    if widest < 0.75 * (comp.shape[0] - 1):
+    if widest < 0.4 * (comp.shape[0] - 1):
         return Plausibility(False, "widest above its bottom: not standing on a base", **stats)
     return Plausibility(True, "", **stats)
 
@@ -309,7 +314,8 @@ def segment(gray: np.ndarray, rgb: np.ndarray | None, *, method: str = "auto",
         tried.append({"method": m, "plausible": p.ok, "reason": p.reason})
         if p.ok:
             break
-    rank = ["nothing", "the mask fills", "a thin outline", "no dominant", "widest above"]
+    rank = ["nothing", "the mask fills", "the mask reaches", "a thin outline", "no dominant",
+            "widest above"]
 
     def score(m):
         p = verdicts[m]

@@ -24,7 +24,8 @@ from demcal.aor.render import silhouette_image
 
 __all__ = ["Scene", "gaussian_profile", "split_gaussian_profile", "rounded_cone_profile",
            "render_photo", "sphere_heap", "gaussian_angle_deg", "particle_heap_photo",
-           "known_answer", "save_photo"]
+           "known_answer", "save_photo", "Layer", "render_layers", "half_heap_layers",
+           "heap_on_disc_layers", "funnel_stand_layers", "exact_answers"]
 
 
 @dataclass
@@ -279,3 +280,155 @@ def save_photo(path, img: np.ndarray, quality: int = 88) -> None:
         iio.imwrite(p, img, quality=quality)
     else:
         iio.imwrite(p, img)
+
+
+# --- Layered scenes for the harder cases: half heaps, gradients, stands, several panels ---
+
+@dataclass(frozen=True)
+class Layer:
+    """A region of a layered scene: ``inside(x, y)`` (scene mm) drawn in ``rgb`` (0-1).
+
+    ``heap`` layers get side lighting and grain texture, and ``outline_px`` darkens
+    (by ``outline_factor``) a band of that width inside their silhouette, as a
+    rendered heap's particle edges do.
+    """
+
+    inside: Callable[[np.ndarray, np.ndarray], np.ndarray]
+    rgb: tuple[float, float, float]
+    heap: bool = False
+    outline_px: float = 0.0
+    outline_factor: float = 0.6
+
+
+def render_layers(scene: Scene, layers: list[Layer], background_rgb=(0.86, 0.84, 0.80),
+                  gradient=(0.0, 0.0)) -> np.ndarray:
+    """Photo (uint8 RGB) of ``layers`` drawn in order over a background.
+
+    The background is ``background_rgb + gx (col/W - 1/2) + gy (row/H - 1/2)`` (an
+    additive brightness gradient, ``gradient = (gx, gy)``) with ``scene.clutter``
+    rectangles kept off the middle third. Coverage is supersampled (antialiased);
+    noise is ``scene.noise``.
+    """
+    rng = np.random.default_rng(scene.seed)
+    H, W = scene.height_px, scene.width_px
+    yy, xx = np.mgrid[0:H, 0:W].astype(np.float32)
+    grad = gradient[0] * (xx / W - 0.5) + gradient[1] * (yy / H - 0.5)
+    img = np.asarray(background_rgb, np.float32)[None, None, :] + grad[..., None]
+    for _ in range(scene.clutter):
+        cw, ch = rng.uniform(0.03, 0.1) * W, rng.uniform(0.03, 0.12) * H
+        cx = rng.choice([rng.uniform(0, W / 3), rng.uniform(2 * W / 3, W)])
+        cy = rng.uniform(0, 0.35 * H)
+        m = (np.abs(xx - cx) < cw / 2) & (np.abs(yy - cy) < ch / 2)
+        img[m] = img[m] * rng.uniform(0.85, 1.1, 3).astype(np.float32)
+    for layer in layers:
+        cov = _coverage(scene, layer.inside)
+        rgb = np.asarray(layer.rgb, np.float32)[None, None, :]
+        if layer.heap:
+            gx = ndimage.sobel(ndimage.gaussian_filter(cov, 4.0), axis=1)
+            shade = 1.0 + np.clip(-4.0 * gx, -0.15, 0.15)
+            tex = (1.0 + 0.08 * _smooth_noise(rng, (H, W), 1.2)
+                   + 0.05 * _smooth_noise(rng, (H, W), 6.0))
+            f = shade * tex
+            if layer.outline_px > 0:
+                depth = ndimage.distance_transform_edt(cov > 0.5)
+                f = f * np.where(depth <= layer.outline_px, layer.outline_factor, 1.0)
+            rgb = rgb * f[..., None]
+        img = img * (1 - cov[..., None]) + cov[..., None] * rgb
+    img += np.float32(scene.noise) * rng.standard_normal(img.shape, dtype=np.float32)
+    return (np.clip(img, 0.0, 1.0) * 255.0 + 0.5).astype(np.uint8)
+
+
+def half_heap_layers(profile_fn, *, wall_side: str, run_mm: float, heap_rgb,
+                     wall_rgb, floor_rgb, wall_mm: float = 6.0, floor_mm: float = 3.0,
+                     wall_top_mm: float = 1e4) -> list[Layer]:
+    """Layers of a half heap against a wall (a lifting-box or column-collapse deposit).
+
+    The crest is at the wall face, x = 0; the heap ``0 ≤ y ≤ profile_fn(x)`` extends
+    ``run_mm`` away from the wall (to the left of a wall on the right, ``wall_side =
+    "right"``, or to the right of one on the left) over a floor plate ``floor_mm`` thick.
+    """
+    sgn = -1.0 if wall_side == "right" else 1.0     # the heap side of the wall
+
+    def heap(x, y):
+        d = sgn * x
+        return (d >= 0) & (d <= run_mm) & (y >= 0) & (y <= profile_fn(np.clip(d, 0, run_mm)))
+
+    def wall(x, y):
+        d = sgn * x
+        return (d < 0) & (d >= -wall_mm) & (y >= -floor_mm) & (y <= wall_top_mm)
+
+    def floor(x, y):
+        d = sgn * x
+        return (d >= -wall_mm) & (d <= run_mm + 40.0) & (y < 0) & (y >= -floor_mm)
+
+    return [Layer(floor, floor_rgb), Layer(wall, wall_rgb), Layer(heap, heap_rgb, heap=True)]
+
+
+def heap_on_disc_layers(profile_fn, *, disc_mm: float, heap_rgb, disc_rgb, post_rgb,
+                        plate_mm: float = 3.0, outline_px: float = 0.0) -> list[Layer]:
+    """Layers of a heap ``0 ≤ y ≤ profile_fn(x)`` on a disc (cut at its rim) on a post."""
+    R = disc_mm / 2.0
+    return [
+        Layer(lambda x, y: (np.abs(x) < 9.0) & (y < -plate_mm), post_rgb),
+        Layer(lambda x, y: (np.abs(x) < R + 1.5) & (y < 0) & (y >= -plate_mm), disc_rgb),
+        Layer(lambda x, y: (np.abs(x) <= R) & (y >= 0) & (y <= profile_fn(np.clip(x, -R, R))),
+              heap_rgb, heap=True, outline_px=outline_px),
+    ]
+
+
+def funnel_stand_layers(*, disc_mm: float, funnel_outlet_mm: float, rgb, plate_mm: float = 3.0
+                        ) -> list[Layer]:
+    """A retort stand beside the disc holding a funnel over the heap, all in one tone.
+
+    A foot bar from the disc's post to a rod beside the disc, the rod up out of the
+    frame, an arm over the heap and a funnel with its outlet ``funnel_outlet_mm``
+    above the base: one object joined to the post (and, if the disc is as dark, to
+    the heap).
+    """
+    R = disc_mm / 2.0
+    rod = (R + 17.0, R + 25.0)
+    h0 = funnel_outlet_mm
+    arm = (h0 + 58.0, h0 + 64.0)
+
+    def stand(x, y):
+        foot = (x >= 0) & (x <= rod[1]) & (y <= -plate_mm - 37.0) & (y >= -plate_mm - 45.0)
+        r = (x >= rod[0]) & (x <= rod[1]) & (y >= -plate_mm - 45.0)
+        a = (x >= 0) & (x <= rod[1]) & (y >= arm[0]) & (y <= arm[1])
+        f = (y >= h0) & (y <= arm[0]) & (np.abs(x) <= 6.0 + 0.7 * (y - h0))
+        return foot | r | a | f
+
+    return [Layer(stand, rgb)]
+
+
+def exact_answers(profile_fn, x_lo_mm: float, x_hi_mm: float, mm_per_px: float,
+                  flank: str = "both") -> dict:
+    """Each estimator on the exact profile over ``[x_lo, x_hi]`` sampled once per pixel.
+
+    Only points higher than half a pixel are kept: a column shows in a photo's mask
+    when its bottom pixel is more than half covered, so that is the footprint a
+    photo's measurement sees. ``flank`` "both" gives the Gaussian, per-flank,
+    line-fit (20-80 %) and height/diameter angles; "left"/"right" the half-Gaussian
+    (crest pinned), line-fit and height/run angles of that flank.
+    """
+    from demcal.aor.fit import (half_gaussian_aor, height_diameter_aor, height_run_aor,
+                                line_fit_aor, line_fit_flank)
+
+    n = int(round((x_hi_mm - x_lo_mm) / mm_per_px))
+    x = x_lo_mm + (np.arange(n) + 0.5) * ((x_hi_mm - x_lo_mm) / n)
+    y = np.asarray(profile_fn(x), dtype=float)
+    keep = y > 0.5 * mm_per_px
+    prof = Profile(x[keep], y[keep])
+    if flank == "both":
+        g = gaussian_aor(prof)
+        pf = gaussian_aor(prof, per_flank=True)
+        line = line_fit_aor(prof)
+        return {"gaussian": {"angle_deg": g.angle_deg, "left_deg": g.left_deg,
+                             "right_deg": g.right_deg},
+                "per_flank": {"angle_deg": pf.angle_deg, "left_deg": pf.left_deg,
+                              "right_deg": pf.right_deg},
+                "line": {"left_deg": line.left_deg, "right_deg": line.right_deg},
+                "height_diameter_deg": height_diameter_aor(prof)}
+    g = half_gaussian_aor(prof, flank)
+    return {"gaussian": {"angle_deg": g.angle_deg, f"{flank}_deg": g.angle_deg},
+            "line": {f"{flank}_deg": line_fit_flank(prof, flank)[0]},
+            "height_run_deg": height_run_aor(prof, flank)}
