@@ -3,13 +3,16 @@
     python examples/photos/make_photos.py
 
 What each photo shows and how its answer is known: ``demcal.aor.examples.EXAMPLES``
-and the ``how`` field of each JSON file.
+(the demo's photos) and ``demcal.aor.examples.PHOTO_CASES`` (the harder cases of
+docs/aor.md, "Photographing a heap and measuring it"), and the ``how`` field of
+each JSON file.
 """
 
 from pathlib import Path
 
-from demcal.aor.examples import make_example_photos
+from demcal.aor.examples import make_case_photos, make_example_photos
 
 if __name__ == "__main__":
-    for p in make_example_photos(Path(__file__).resolve().parent):
+    here = Path(__file__).resolve().parent
+    for p in make_example_photos(here) + make_case_photos(here):
         print(p)

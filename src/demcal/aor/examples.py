@@ -130,8 +130,8 @@ PHOTO_CASES = {
                              "background model does not",
     "light_on_white.jpg": "a light-yellow rendered heap with dark particle edges on a white "
                           "background: grey Otsu finds only the outline",
-    "funnel_stand.jpg": "the funnel and its stand in the frame, as dark as the heap and its "
-                        "disc and joined to them: needs --roi",
+    "funnel_stand.jpg": "the funnel and its stand in the frame, as dark as the heap and larger: "
+                        "measured whole they are taken for the heap; needs --roi",
     "two_panel.jpg": "a figure with two panels (a) and (b), one heap each: one --roi per panel",
 }
 
@@ -157,16 +157,19 @@ def _case(name: str) -> tuple[np.ndarray, dict]:
     if name in ("half_heap_left.jpg", "half_heap_right.jpg"):
         left = name == "half_heap_left.jpg"
         if left:
-            H, w, run = 40.0, 70.0, 140.0
-            fn = syn.gaussian_profile(H, w)                       # of the distance from the wall
+            H, w, run, c = 40.0, 70.0, 140.0, 0.03
+            # a Gaussian less 3 % of its height: a toe that ends, as real deposits do
+            g = syn.gaussian_profile(H, w)
+            fn = lambda d: np.clip(g(d) - c * H, -1.0, None)      # noqa: E731 (of the distance from the wall)
             sc = _case_scene(base_col=0.78 * 1200, tilt_deg=1.5, seed=31)
             layers = syn.half_heap_layers(fn, wall_side="right", run_mm=run,
                                           heap_rgb=(0.30, 0.22, 0.15), wall_rgb=(0.76, 0.79, 0.81),
                                           floor_rgb=(0.70, 0.71, 0.74))
             img = syn.render_layers(sc, layers, background_rgb=(0.86, 0.84, 0.80),
                                     gradient=(-0.06, -0.05))
-            params = {"profile": "half gaussian", "height_mm": H, "w_mm": w, "run_mm": run}
-            answer = syn.exact_answers(lambda x: fn(-x), -run, 0.0, s, "left")
+            params = {"profile": "half gaussian less 3 % of H", "height_mm": H, "w_mm": w,
+                      "offset_fraction": c}
+            answer = syn.exact_answers(lambda x: np.clip(fn(-x), 0.0, None), -run, 0.0, s, "left")
         else:
             H, a, r, run = 45.0, 32.0, 20.0, 120.0
             fn = syn.rounded_cone_profile(H, a, r)
@@ -189,7 +192,8 @@ def _case(name: str) -> tuple[np.ndarray, dict]:
         fn = syn.gaussian_profile(H, w)
         sc = _case_scene(tilt_deg=2.0, seed=33)
         layers = syn.heap_on_disc_layers(fn, disc_mm=DISC_MM, heap_rgb=(0.94, 0.94, 0.92),
-                                         disc_rgb=(0.10, 0.10, 0.11), post_rgb=(0.13, 0.13, 0.14))
+                                         disc_rgb=(0.0, 0.0, 0.0), disc_tint=0.9,
+                                         post_rgb=(0.13, 0.13, 0.14))
         img = syn.render_layers(sc, layers, background_rgb=(0.52, 0.52, 0.54),
                                 gradient=(0.35, 0.15))
         answer = syn.exact_answers(fn, -DISC_MM / 2, DISC_MM / 2, s)
@@ -216,22 +220,23 @@ def _case(name: str) -> tuple[np.ndarray, dict]:
     if name == "funnel_stand.jpg":
         H, w = 45.0, 72.0
         fn = syn.gaussian_profile(H, w)
-        sc = _case_scene(tilt_deg=0.0, seed=35)
+        sc = _case_scene(tilt_deg=0.0, seed=35, base_row=0.7 * 800)
         dark = (0.20, 0.20, 0.22)
-        layers = (syn.funnel_stand_layers(disc_mm=DISC_MM, funnel_outlet_mm=70.0, rgb=dark)
+        layers = (syn.funnel_stand_layers(disc_mm=DISC_MM, funnel_outlet_mm=56.0, rgb=dark)
                   + syn.heap_on_disc_layers(fn, disc_mm=DISC_MM, heap_rgb=(0.30, 0.22, 0.15),
-                                            disc_rgb=dark, post_rgb=dark))
+                                            disc_rgb=(0.70, 0.71, 0.74), post_rgb=dark,
+                                            post_mm=40.0))
         img = syn.render_layers(sc, layers, background_rgb=(0.86, 0.84, 0.80),
                                 gradient=(-0.06, -0.06))
         R = DISC_MM / 2
-        roi = _roi_px(sc, -R - 12.0, R + 10.0, -3.0, 58.0)
+        roi = _roi_px(sc, -R - 12.0, R + 10.0, -3.0, 52.0)
         answer = syn.exact_answers(fn, -R, R, s)
         answer["analytic_deg"] = syn.gaussian_angle_deg(H, w)
         return img, {"flank": "both", "params": {"profile": "gaussian", "height_mm": H, "w_mm": w},
                      "answer": answer, "tilt_deg": 0.0, "roi": roi,
                      "args": ["--mm-per-px", str(s), "--roi", ",".join(map(str, roi))],
                      "methods": ["gray", "background"], "expect": {"segmentation": "gray"},
-                     "without_roi": "the stand and funnel join the heap: warnings fire"}
+                     "without_roi": "the stand and funnel are taken for the heap: warnings fire"}
     if name == "two_panel.jpg":
         return _two_panel()
     raise ValueError(name)

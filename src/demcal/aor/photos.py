@@ -181,7 +181,8 @@ def measure_one(path, opts: PhotoOptions) -> PhotoResult:
         except InputError as exc:
             hint = ""
             if pp.warnings:
-                hint = f" (the mask is doubtful: {pp.warnings[0]})"
+                w0 = pp.warnings[0]
+                hint = f" (the mask is doubtful: {w0}" + (")" if "--roi" in w0 else "; set --roi)")
             elif pp.flank == "both" and pp.detected_flank != "both":
                 hint = (f" (it looks like a half heap showing its {pp.detected_flank} flank: "
                         f"use --flank {pp.detected_flank} or --flank auto)")

@@ -290,7 +290,8 @@ class Layer:
 
     ``heap`` layers get side lighting and grain texture, and ``outline_px`` darkens
     (by ``outline_factor``) a band of that width inside their silhouette, as a
-    rendered heap's particle edges do.
+    rendered heap's particle edges do. With ``tint`` the layer is what is behind it
+    times ``tint`` (a glass or polished plate reflecting the wall) instead of ``rgb``.
     """
 
     inside: Callable[[np.ndarray, np.ndarray], np.ndarray]
@@ -298,6 +299,7 @@ class Layer:
     heap: bool = False
     outline_px: float = 0.0
     outline_factor: float = 0.6
+    tint: float | None = None
 
 
 def render_layers(scene: Scene, layers: list[Layer], background_rgb=(0.86, 0.84, 0.80),
@@ -323,6 +325,8 @@ def render_layers(scene: Scene, layers: list[Layer], background_rgb=(0.86, 0.84,
     for layer in layers:
         cov = _coverage(scene, layer.inside)
         rgb = np.asarray(layer.rgb, np.float32)[None, None, :]
+        if layer.tint is not None:
+            rgb = img * np.float32(layer.tint)
         if layer.heap:
             gx = ndimage.sobel(ndimage.gaussian_filter(cov, 4.0), axis=1)
             shade = 1.0 + np.clip(-4.0 * gx, -0.15, 0.15)
@@ -365,12 +369,14 @@ def half_heap_layers(profile_fn, *, wall_side: str, run_mm: float, heap_rgb,
 
 
 def heap_on_disc_layers(profile_fn, *, disc_mm: float, heap_rgb, disc_rgb, post_rgb,
-                        plate_mm: float = 3.0, outline_px: float = 0.0) -> list[Layer]:
+                        plate_mm: float = 3.0, outline_px: float = 0.0,
+                        disc_tint: float | None = None, post_mm: float = 18.0) -> list[Layer]:
     """Layers of a heap ``0 ≤ y ≤ profile_fn(x)`` on a disc (cut at its rim) on a post."""
     R = disc_mm / 2.0
     return [
-        Layer(lambda x, y: (np.abs(x) < 9.0) & (y < -plate_mm), post_rgb),
-        Layer(lambda x, y: (np.abs(x) < R + 1.5) & (y < 0) & (y >= -plate_mm), disc_rgb),
+        Layer(lambda x, y: (np.abs(x) < post_mm / 2) & (y < -plate_mm), post_rgb),
+        Layer(lambda x, y: (np.abs(x) < R + 1.5) & (y < 0) & (y >= -plate_mm), disc_rgb,
+              tint=disc_tint),
         Layer(lambda x, y: (np.abs(x) <= R) & (y >= 0) & (y <= profile_fn(np.clip(x, -R, R))),
               heap_rgb, heap=True, outline_px=outline_px),
     ]
@@ -386,9 +392,9 @@ def funnel_stand_layers(*, disc_mm: float, funnel_outlet_mm: float, rgb, plate_m
     the heap).
     """
     R = disc_mm / 2.0
-    rod = (R + 17.0, R + 25.0)
+    rod = (R + 17.0, R + 31.0)
     h0 = funnel_outlet_mm
-    arm = (h0 + 58.0, h0 + 64.0)
+    arm = (h0 + 30.0, h0 + 36.0)
 
     def stand(x, y):
         foot = (x >= 0) & (x <= rod[1]) & (y <= -plate_mm - 37.0) & (y >= -plate_mm - 45.0)
