@@ -185,7 +185,8 @@ def _case(name: str) -> tuple[np.ndarray, dict]:
         flank = "left" if left else "right"
         info = {"flank": flank, "params": params, "answer": answer, "tilt_deg": sc.tilt_deg,
                 "args": ["--mm-per-px", str(s), "--flank", "auto"],
-                "methods": ["gray"], "expect": {"flank": flank, "segmentation": "gray"}}
+                "methods": ["gray", "background"],
+                "expect": {"flank": flank, "segmentation": "gray"}}
         return img, info
     if name == "beads_on_gradient.jpg":
         H, w = 42.0, 68.0
@@ -271,7 +272,7 @@ def _two_panel() -> tuple[np.ndarray, dict]:
     draw = ImageDraw.Draw(im)
     for k in range(2):
         draw.text((40 + k * 650, 30), f"({'ab'[k]}) replicate {k + 1}", fill=(0, 0, 0))
-    return np.asarray(im), {"flank": "both", "panels": infos, "methods": ["gray"],
+    return np.asarray(im), {"flank": "both", "panels": infos, "methods": ["gray", "background"],
                             "expect": {"segmentation": "gray"}}
 
 

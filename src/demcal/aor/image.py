@@ -442,8 +442,9 @@ def image_profile(gray: np.ndarray, *, base_diameter_mm: float | None = None,
                          + ("region of interest" if box else "image")
                          + " (set --roi, --threshold, or the heap's tone)")
     # Overhangs: background between a column's top edge and its bottom (holes are filled).
+    # Gaps under 5 % of the heap's height are grain texture at the edges, not overhangs.
     gaps = (span - comp.sum(axis=0))[cols_any]
-    n_overhang = int(np.count_nonzero(gaps > 2))
+    n_overhang = int(np.count_nonzero(gaps > max(3.0, 0.05 * comp.shape[0])))
 
     col = np.flatnonzero(cols_any).astype(float) + cs.start + x0
     top_row = top[cols_any].astype(float) + rs.start + y0 - 0.5   # upper edge of the top pixel

@@ -1,0 +1,185 @@
+"""The harder photo cases (examples/photos, PHOTO_CASES): each within 1° of its known answer,
+per flank, per estimator and per segmentation method that applies; half heaps, ROI, the
+automatic choice of segmentation, warnings."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from demcal.aor.examples import PHOTO_CASES
+from demcal.aor.photos import PhotoOptions, measure_one
+
+EXAMPLES_DIR = Path(__file__).resolve().parents[1] / "examples" / "photos"
+TOL = 1.0
+
+
+def _info(name):
+    return json.loads((EXAMPLES_DIR / (Path(name).stem + ".json")).read_text())
+
+
+def _opts(args, **kw):
+    """PhotoOptions from a case's command-line arguments."""
+    d = {}
+    it = iter(args)
+    for a in it:
+        if a == "--mm-per-px":
+            d["mm_per_px"] = float(next(it))
+        elif a == "--flank":
+            d["flank"] = next(it)
+        elif a == "--roi":
+            d["roi"] = tuple(int(v) for v in next(it).split(","))
+        elif a == "--per-flank":
+            d["per_flank"] = True
+    d.update(kw)
+    return PhotoOptions(**d)
+
+
+def _targets():
+    """(case id, photo, its args, its answer, flank) for every photo and panel."""
+    out = []
+    for name in PHOTO_CASES:
+        info = _info(name)
+        for k, c in enumerate(info.get("panels") or [info]):
+            out.append(pytest.param(name, c["args"], c["answer"], info["flank"], info["methods"],
+                                    info["expect"], id=f"{Path(name).stem}{'-' + 'ab'[k] if 'panels' in info else ''}"))
+    return out
+
+
+def _check(rec, answer, flank, per_flank):
+    assert rec.get("error") is None, rec.get("error")
+    assert rec["flank"] == flank
+    g = answer["per_flank" if per_flank else "gaussian"]
+    sides = ("left", "right") if flank == "both" else (flank,)
+    for side in sides:
+        assert abs(rec[f"{side}_deg"] - g[f"{side}_deg"]) < TOL, (side, rec[f"{side}_deg"], g)
+        assert abs(rec[f"line_{side}_deg"] - answer["line"][f"{side}_deg"]) < TOL, side
+    if flank == "both":
+        assert abs(rec["height_diameter_deg"] - answer["height_diameter_deg"]) < TOL
+        assert rec["height_run_deg"] is None
+    else:
+        other = "right" if flank == "left" else "left"
+        assert rec[f"{other}_deg"] is None and rec[f"line_{other}_deg"] is None
+        assert abs(rec["height_run_deg"] - answer["height_run_deg"]) < TOL
+        assert rec["height_diameter_deg"] is None
+
+
+@pytest.mark.parametrize("name, args, answer, flank, methods, expect", _targets())
+def test_case_within_1_degree_with_automatic_segmentation(name, args, answer, flank, methods,
+                                                          expect):
+    res = measure_one(EXAMPLES_DIR / name, _opts(args))
+    rec = res.record
+    _check(rec, answer, flank, "--per-flank" in args)
+    assert rec["segmentation"]["method"] == expect["segmentation"]
+    assert rec["segmentation"]["tried"][-1]["plausible"]
+    assert rec["warnings"] == []
+    assert rec["roi"] == (list(_opts(args).roi) if _opts(args).roi else None)
+
+
+@pytest.mark.parametrize("name, args, answer, flank, methods, expect",
+                         [p for p in _targets() if len(p.values[4]) > 1 or
+                          p.values[4][0] != p.values[5]["segmentation"]])
+def test_case_within_1_degree_with_each_method(name, args, answer, flank, methods, expect):
+    for m in methods:
+        rec = measure_one(EXAMPLES_DIR / name, _opts(args, segmentation=m)).record
+        assert rec["segmentation"]["method"] == m
+        _check(rec, answer, flank, "--per-flank" in args)
+
+
+def test_auto_reports_why_grey_lost():
+    # white beads on a grey gradient: Otsu on grey cuts the background in two
+    rec = measure_one(EXAMPLES_DIR / "beads_on_gradient.jpg", _opts(["--mm-per-px", "0.17"])).record
+    tried = rec["segmentation"]["tried"]
+    assert [t["method"] for t in tried] == ["gray", "background"]
+    assert not tried[0]["plausible"] and "top" in tried[0]["reason"]
+    # forcing grey measures nonsense, and the warnings say so
+    bad = measure_one(EXAMPLES_DIR / "beads_on_gradient.jpg",
+                      _opts(["--mm-per-px", "0.17"], segmentation="gray")).record
+    assert any("plausible" in w for w in bad["warnings"])
+    # the light heap on white: grey finds an outline only
+    rec = measure_one(EXAMPLES_DIR / "light_on_white.jpg", _opts(["--mm-per-px", "0.17"])).record
+    assert "outline" in rec["segmentation"]["tried"][0]["reason"]
+
+
+@pytest.mark.parametrize("name, flank", [("half_heap_left.jpg", "left"),
+                                         ("half_heap_right.jpg", "right")])
+def test_half_heap_needs_one_flank_and_says_so(name, flank):
+    both = measure_one(EXAMPLES_DIR / name, _opts(["--mm-per-px", "0.17"])).record
+    assert both["angle_deg"] is None
+    assert f"--flank {flank}" in both["error"] and "half heap" in both["error"]
+    given = measure_one(EXAMPLES_DIR / name, _opts(["--mm-per-px", "0.17", "--flank", flank]))
+    auto = measure_one(EXAMPLES_DIR / name, _opts(["--mm-per-px", "0.17", "--flank", "auto"]))
+    assert given.record["angle_deg"] == pytest.approx(auto.record["angle_deg"])
+    assert auto.record["flank_reason"].startswith("half heap detected")
+    assert given.record["flank_reason"] == f"{flank} flank given"
+
+
+def test_funnel_and_stand_need_the_roi():
+    info = _info("funnel_stand.jpg")
+    whole = measure_one(EXAMPLES_DIR / "funnel_stand.jpg", _opts(["--mm-per-px", "0.17"])).record
+    assert whole["warnings"], whole
+    assert "--roi" in (whole.get("error") or "") + " ".join(whole["warnings"])
+    roi = measure_one(EXAMPLES_DIR / "funnel_stand.jpg", _opts(info["args"])).record
+    assert roi["warnings"] == [] and roi["roi"] == info["roi"]
+    assert abs(roi["angle_deg"] - info["answer"]["gaussian"]["angle_deg"]) < TOL
+
+
+def test_roi_reports_original_pixels(tmp_path):
+    # Measuring inside a ROI equals measuring the crop, shifted by the ROI's corner.
+    import imageio.v3 as iio
+
+    from demcal.aor.image import photo_profile
+
+    info = _info("two_panel.jpg")["panels"][1]
+    x0, y0, x1, y1 = info["roi"]
+    img = iio.imread(EXAMPLES_DIR / "two_panel.jpg")
+    iio.imwrite(tmp_path / "crop.png", img[y0:y1, x0:x1])
+    a = photo_profile(EXAMPLES_DIR / "two_panel.jpg", mm_per_px=0.3, roi=info["roi"])
+    b = photo_profile(tmp_path / "crop.png", mm_per_px=0.3)
+    assert a.shape == img.shape[:2] and a.roi == tuple(info["roi"])
+    assert a.base_px[0] == pytest.approx(b.base_px[0] + x0, abs=0.6)
+    assert a.base_px[1] == pytest.approx(b.base_px[1] + y0, abs=0.6)
+    ca, ra = a.mm_to_px(a.profile.x_mm, a.profile.y_mm)
+    assert ca.min() >= x0 - 1 and ca.max() <= x1 and ra.min() >= y0 - 1 and ra.max() <= y1
+    assert a.tilt_deg == pytest.approx(b.tilt_deg, abs=0.05)
+
+
+def test_background_point_and_grey_image():
+    from demcal.aor.image import read_image
+    from demcal.aor.segment import segment
+
+    img = read_image(EXAMPLES_DIR / "light_on_white.jpg")
+    gray = img.mean(axis=2).astype(np.uint8)
+    seg = segment(gray, img, method="auto", background_rc=(20.0, 20.0))
+    assert seg.method == "background" and seg.tried == ()
+    from demcal.errors import InputError
+
+    with pytest.raises(InputError, match="colour"):
+        segment(gray, None, method="background")
+    with pytest.raises(InputError, match="outside"):
+        segment(gray, img, method="background", background_rc=(5000.0, 1.0))
+
+
+def test_plausibility_reasons():
+    from demcal.aor.segment import plausibility
+
+    m = np.zeros((200, 300), bool)
+    assert not plausibility(m).ok
+    heap = np.zeros((200, 300), bool)
+    rr, cc = np.mgrid[0:200, 0:300]
+    heap[(rr > 100) & (rr > 190 - 90 * np.exp(-((cc - 150) / 60.0) ** 2))] = True
+    heap[190:, :] = False
+    assert plausibility(heap).ok
+    assert "fills" in plausibility(np.ones((200, 300), bool)).reason
+    from scipy import ndimage
+
+    outline = heap & ~ndimage.binary_erosion(heap, iterations=3)      # a closed outline
+    assert "outline" in plausibility(outline).reason
+    funnel = heap[::-1].copy()
+    funnel[:12] = False
+    assert "widest" in plausibility(funnel).reason
+    two = np.zeros((200, 300), bool)
+    two[100:190, 20:120] = True
+    two[100:190, 160:270] = True
+    assert "dominant" in plausibility(two).reason
