@@ -125,7 +125,8 @@ def _pil_array(p: Path) -> np.ndarray:
     from PIL import Image, ImageOps
 
     with Image.open(p) as im:
-        im = ImageOps.exif_transpose(im)
+        im.load()
+        ImageOps.exif_transpose(im, in_place=True)    # no copy when there is nothing to turn
         if im.mode == "CMYK":
             # Pillow undoes the inversion of Adobe CMYK JPEGs; its conversion gives RGB
             # with the right polarity (a raw 4-channel array would read as inverted RGBA).
