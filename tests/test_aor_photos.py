@@ -183,3 +183,80 @@ def test_plausibility_reasons():
     two[100:190, 20:120] = True
     two[100:190, 160:270] = True
     assert "dominant" in plausibility(two).reason
+
+
+def test_half_gaussian_is_the_full_fits_angle():
+    # a full Gaussian heap cut at its crest: each half gives the analytic angle of the whole
+    from demcal.aor.fit import Profile, gaussian_aor, half_gaussian_aor, height_run_aor
+    from demcal.aor.synthetic import gaussian_angle_deg
+
+    H, w = 40.0, 60.0
+    x = np.linspace(-90.0, 90.0, 721)
+    y = H * np.exp(-2.0 * x**2 / w**2)
+    full = gaussian_aor(Profile(x, y))
+    left = half_gaussian_aor(Profile(x[x <= 0], y[x <= 0]), "left")
+    right = half_gaussian_aor(Profile(x[x >= 0], y[x >= 0]), "right")
+    assert left.angle_deg == pytest.approx(gaussian_angle_deg(H, w), abs=1e-6)
+    assert right.angle_deg == pytest.approx(full.angle_deg, abs=1e-6)
+    assert left.inflection_point_mm[0] == pytest.approx(-w / 2) and left.slope > 0 > right.slope
+    assert np.isnan(left.right_deg) and np.isnan(left.evaluate(10.0))
+    # height/run: arctan(H / L) from the crest to the last point of the flank
+    assert height_run_aor(Profile(x[x >= 0], y[x >= 0]), "right") == pytest.approx(
+        np.degrees(np.arctan(H / 90.0)))
+
+
+def test_half_gaussian_standard_error_matches_the_scatter():
+    from demcal.aor.fit import Profile, half_gaussian_aor
+    from demcal.aor.synthetic import gaussian_angle_deg
+
+    rng = np.random.default_rng(3)
+    x = np.linspace(0.0, 100.0, 500)
+    y0 = 35.0 * np.exp(-2.0 * x**2 / 55.0**2)
+    fits = [half_gaussian_aor(Profile(x, y0 + rng.normal(0, 0.3, x.size)), "right")
+            for _ in range(40)]
+    angles = np.array([f.angle_deg for f in fits])
+    se = np.median([f.stderr["angle_deg"] for f in fits])
+    # unbiased, and the reported error is the scatter's part at a given crest column: the
+    # crest's own position on a noisy flat top adds to it (here about as much again)
+    assert abs(angles.mean() - gaussian_angle_deg(35.0, 55.0)) < 0.1
+    assert se <= angles.std(ddof=1) < 2.5 * se
+
+
+def test_one_flank_errors():
+    from demcal.aor.fit import Profile, half_gaussian_aor
+    from demcal.errors import InputError
+
+    x = np.linspace(0.0, 100.0, 200)
+    y = 30.0 * np.exp(-2.0 * x**2 / 50.0**2)
+    with pytest.raises(InputError, match="left flank is too short"):
+        half_gaussian_aor(Profile(x, y), "left")                # the crest is the first point
+    with pytest.raises(InputError, match="flank must be"):
+        half_gaussian_aor(Profile(x, y), "up")
+    with pytest.raises(InputError, match="does not come down"):
+        half_gaussian_aor(Profile(x[:20], y[:20]), "right")     # the toe is out of view
+
+
+def test_fit_warnings():
+    from demcal.aor.photos import fit_warnings
+
+    assert fit_warnings({"left_deg": 35.0, "right_deg": 36.0, "r_squared": 0.99}) == []
+    w = fit_warnings({"left_deg": 82.5, "right_deg": None, "r_squared": 0.9})
+    assert any("82.5" in m and "70" in m for m in w) and any("R²" in m for m in w)
+    assert any("below" not in m and "8.0" in m for m in fit_warnings({"left_deg": 8.0}))
+
+
+def test_mask_warnings_top_side_and_overhang(tmp_path):
+    import imageio.v3 as iio
+
+    from demcal.aor.image import photo_profile
+
+    # a heap cut by the top and the right edge of the frame, with a ledge sticking out
+    img = np.full((300, 400), 230, np.uint8)
+    rr, cc = np.mgrid[0:300, 0:400]
+    img[(rr < 260) & (rr > 260 - 300 * np.exp(-((cc - 250) / 90.0) ** 2))] = 40
+    img[120:130, 60:140] = 40                                    # an overhanging ledge
+    img[120:260, 130:140] = 40
+    iio.imwrite(tmp_path / "w.png", img)
+    pp = photo_profile(tmp_path / "w.png", mm_per_px=0.3)
+    text = " | ".join(pp.warnings)
+    assert "top" in text and "right side" in text and "overhangs" in text

@@ -397,7 +397,9 @@ class HalfGaussianAoR:
     centre ``xc`` is pinned at the crest column (the heap's highest point, at the
     wall); ``flank`` names the flank fitted (``left``: the heap rises from the left
     to its crest). ``angle_deg`` is that flank's angle; the other side's angle is NaN.
-    ``stderr`` holds the standard errors of ``y0``, ``H``, ``w`` and ``angle_deg``.
+    ``stderr`` holds the standard errors of ``y0``, ``H``, ``w`` and ``angle_deg``,
+    given the crest column (the uncertainty of the crest's position on a rough flat
+    top is not included).
     """
 
     angle_deg: float
@@ -452,11 +454,29 @@ def _check_flank(flank: str) -> None:
         raise InputError(f"flank must be 'left' or 'right', got {flank!r}")
 
 
+def _crest_index(y: np.ndarray, flank: str) -> int:
+    """Index of the crest of a half heap: its highest point, nearest the wall among ties.
+
+    Points within the profile's roughness of the maximum (2.5 σ, σ from the median
+    absolute second difference, at least 0.5 % of the height) count as the top; of
+    those the one nearest the wall side is the crest, so that noise on a flat top
+    next to the wall does not move the crest away from it.
+    """
+    if y.size < 3:
+        return int(np.argmax(y))
+    d2 = np.diff(y, 2)
+    sigma = 1.4826 * float(np.median(np.abs(d2 - np.median(d2)))) / math.sqrt(6.0)
+    tol = max(2.5 * sigma, 0.005 * float(y.max() - y.min()))
+    top = np.flatnonzero(y >= y.max() - tol)
+    return int(top[-1] if flank == "left" else top[0])
+
+
 def flank_points(profile: Profile, flank: str) -> tuple[np.ndarray, np.ndarray]:
     """The points of one flank, from the toe to the crest (the highest point) inclusive.
 
     ``left``: the points left of the crest (the heap rises to a crest at its right);
-    ``right``: those right of it. Raises :class:`InputError` if that flank is too
+    ``right``: those right of it. The crest is the highest point, the one nearest the
+    wall among points within the profile's roughness of the maximum. Raises :class:`InputError` if that flank is too
     short, flat, or does not come down to below half the crest height.
     """
     if not isinstance(profile, Profile):
@@ -465,7 +485,7 @@ def flank_points(profile: Profile, flank: str) -> tuple[np.ndarray, np.ndarray]:
     x, y = profile.x_mm, profile.y_mm
     if x.size == 0:
         raise InputError("profile is empty")
-    k = int(np.argmax(y))
+    k = _crest_index(y, flank)
     xf, yf = (x[:k + 1], y[:k + 1]) if flank == "left" else (x[k:], y[k:])
     if xf.size < MIN_POINTS:
         raise InputError(f"the {flank} flank is too short to fit: {xf.size} points "
@@ -475,7 +495,7 @@ def flank_points(profile: Profile, flank: str) -> tuple[np.ndarray, np.ndarray]:
     if rise <= 0.01 * span:
         raise InputError(f"profile is flat: its {flank} flank rises {rise:.3g} mm over "
                          f"{span:.3g} mm (no heap to fit)")
-    if np.count_nonzero(yf < yf.min() + 0.5 * rise) < 2:
+    if np.count_nonzero(yf < 0.5 * yf.max()) < 2:              # base at y = 0
         raise InputError(f"the {flank} flank does not come down below half the crest height "
                          "(is the toe in view?)")
     return xf, yf

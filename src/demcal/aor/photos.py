@@ -180,12 +180,12 @@ def measure_one(path, opts: PhotoOptions) -> PhotoResult:
                 fit, m = measure_half_profile(pp.profile, pp.flank)
         except InputError as exc:
             hint = ""
-            if pp.warnings:
-                w0 = pp.warnings[0]
-                hint = f" (the mask is doubtful: {w0}" + (")" if "--roi" in w0 else "; set --roi)")
-            elif pp.flank == "both" and pp.detected_flank != "both":
+            if pp.flank == "both" and pp.detected_flank != "both":
                 hint = (f" (it looks like a half heap showing its {pp.detected_flank} flank: "
                         f"use --flank {pp.detected_flank} or --flank auto)")
+            elif pp.warnings:
+                w0 = pp.warnings[0]
+                hint = f" (the mask is doubtful: {w0}" + (")" if "--roi" in w0 else "; set --roi)")
             raise InputError(f"{path}: {exc}{hint}") from None
     except InputError as exc:
         rec = {"path": str(path), "error": str(exc), "angle_deg": None, "left_deg": None,

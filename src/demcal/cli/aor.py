@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 from typing import Optional
 
@@ -155,9 +156,9 @@ def _print_table(result: dict, per_flank: bool) -> None:
                         + (", per flank)" if per_flank else ")"),
                   box=box.SIMPLE_HEAD, padding=(0, 1), pad_edge=False)
     for col in ("photo", "AoR °", "left °", "right °", "R²", "tilt °", "mm/px", "flank",
-                "segm."):
-        table.add_column(col, justify="left" if col in ("photo", "flank", "segm.") else "right",
-                         no_wrap=True)
+                "segmentation"):
+        table.add_column(col, justify="left" if col in ("photo", "flank", "segmentation")
+                         else "right", no_wrap=True)
     notes = []
     for r in result["photos"]:
         name = Path(r["path"]).name
@@ -170,7 +171,7 @@ def _print_table(result: dict, per_flank: bool) -> None:
         if r["flank"] != "both" and r.get("flank_reason", "").startswith("half heap"):
             notes.append(f"{name}: {r['flank_reason']}")
         notes.extend(f"warning: {name}: {w}" for w in r["warnings"])
-    console = Console()
+    console = Console(width=None if sys.stdout.isatty() else 120)
     console.print(table)
     n, n_all = result["n"], len(result["photos"])
     if n_all > 1:
