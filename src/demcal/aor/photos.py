@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 from demcal.aor.fit import half_gaussian_aor, height_run_aor, line_fit_flank
 from demcal.aor.image import FLANKS, PhotoDiagnostics, PhotoProfile, photo_profile
-from demcal.aor.measure import measure_profile, summarize
+from demcal.aor.measure import _finite, measure_profile, summarize
 from demcal.aor.segment import METHODS
 from demcal.errors import InputError
 
@@ -27,10 +27,6 @@ __all__ = ["PhotoOptions", "PhotoResult", "measure_half_profile", "measure_one",
 ANGLE_RANGE_DEG = (10.0, 70.0)
 #: A Gaussian fit with a lower R² is flagged.
 MIN_R_SQUARED = 0.95
-
-
-def _finite(v) -> float | None:
-    return float(v) if v is not None and math.isfinite(v) else None
 
 
 @dataclass(frozen=True)

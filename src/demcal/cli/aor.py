@@ -106,7 +106,7 @@ def image(
             result["plot"] = str(out)
     errors = [r.error for r in results if not r.ok]
     if as_json:
-        typer.echo(json.dumps(_json_safe(result), indent=2))
+        typer.echo(json.dumps(result, indent=2))
     elif result["n"]:
         _print_table(result, per_flank)
     if not as_json and plot is not None:
@@ -120,19 +120,6 @@ def image(
         for e in errors:
             typer.echo(f"error: {e}", err=True)
         raise typer.Exit(1 if result["n"] else 2)
-
-
-def _json_safe(obj):
-    """NaN/inf → None, recursively (JSON has no NaN)."""
-    import math
-
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {k: _json_safe(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_json_safe(v) for v in obj]
-    return obj
 
 
 def _measure_with_progress(photos, opts, measure_batch):
