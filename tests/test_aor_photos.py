@@ -260,3 +260,11 @@ def test_mask_warnings_top_side_and_overhang(tmp_path):
     pp = photo_profile(tmp_path / "w.png", mm_per_px=0.3)
     text = " | ".join(pp.warnings)
     assert "top" in text and "right side" in text and "overhangs" in text
+
+
+def test_background_sample_point_measures_the_light_heap():
+    info = _info("light_on_white.jpg")
+    rec = measure_one(EXAMPLES_DIR / "light_on_white.jpg",
+                      _opts(info["args"], background_xy=(30.0, 30.0))).record
+    assert rec["segmentation"]["method"] == "background"
+    _check(rec, info["answer"], "both", True)

@@ -207,7 +207,7 @@ def background_mask(rgb: np.ndarray, *, sample_rc: tuple[float, float] | None = 
     if not full_resolution or s == 1:
         return coarse, t
     # Refine near the coarse boundary only: elsewhere every pixel of a coarse cell agrees.
-    fp = morphology.footprint_rectangle((3, 3))
+    fp = np.ones((3, 3), bool)
     band = morphology.dilation(coarse, fp) & ~morphology.erosion(coarse, fp)
     mask = np.repeat(np.repeat(coarse, s, axis=0), s, axis=1)[:h, :w]
     band_full = np.repeat(np.repeat(band, s, axis=0), s, axis=1)[:h, :w]
