@@ -12,7 +12,8 @@ import imageio.v3 as iio
 import numpy as np
 import pytest
 
-from demcal.aor.synthetic import Scene, gaussian_angle_deg, gaussian_profile, render_photo, save_photo
+from demcal.aor.synthetic import (Scene, gaussian_angle_deg, gaussian_profile, render_photo,
+                                  save_photo)
 from demcal.cli import main
 
 S = 0.3
@@ -141,7 +142,8 @@ def _png_bomb(path, w=50000, h=50000):
     row = b"\0" * (1 + (w + 7) // 8)
     block = row * 1000
     idat = b"".join(comp.compress(block) for _ in range(h // 1000)) + comp.flush()
-    path.write_bytes(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 1, 0, 0, 0, 0))
+    ihdr = struct.pack(">IIBBBBB", w, h, 1, 0, 0, 0, 0)
+    path.write_bytes(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr)
                      + chunk(b"IDAT", idat) + chunk(b"IEND", b""))
     return path
 

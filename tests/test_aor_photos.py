@@ -42,8 +42,9 @@ def _targets():
     for name in PHOTO_CASES:
         info = _info(name)
         for k, c in enumerate(info.get("panels") or [info]):
+            tag = Path(name).stem + ("-" + "ab"[k] if "panels" in info else "")
             out.append(pytest.param(name, c["args"], c["answer"], info["flank"], info["methods"],
-                                    info["expect"], id=f"{Path(name).stem}{'-' + 'ab'[k] if 'panels' in info else ''}"))
+                                    info["expect"], id=tag))
     return out
 
 
@@ -268,3 +269,15 @@ def test_background_sample_point_measures_the_light_heap():
                       _opts(info["args"], background_xy=(30.0, 30.0))).record
     assert rec["segmentation"]["method"] == "background"
     _check(rec, info["answer"], "both", True)
+
+
+def test_case_generator_reproduces_the_bundled_case(tmp_path):
+    import imageio.v3 as iio
+
+    from demcal.aor.examples import make_case_photos
+
+    make_case_photos(tmp_path, names=["half_heap_right.jpg"])
+    assert _info("half_heap_right.jpg") == json.loads((tmp_path / "half_heap_right.json").read_text())
+    a = iio.imread(tmp_path / "half_heap_right.jpg").astype(int)
+    b = iio.imread(EXAMPLES_DIR / "half_heap_right.jpg").astype(int)
+    assert np.abs(a - b).mean() < 1.0

@@ -115,7 +115,7 @@ def find_example_photos() -> Path | None:
     return None
 
 
-# --- The harder cases of `demcal aor image` (docs/aor.md, "Photographing a heap and measuring it") ---
+# --- The harder cases of `demcal aor image` (docs/aor.md, "Photographing a heap ...") ---
 
 #: name → what it shows. Each is rendered by :func:`make_case_photos` from a known profile;
 #: its ``<stem>.json`` holds the answers (every estimator on the exact profile), the
@@ -124,7 +124,8 @@ PHOTO_CASES = {
     "half_heap_left.jpg": "half heap against a glass wall on its right (left flank in view): "
                           "a lifting-box test; dark sand on a light wall, tilt +1.5°",
     "half_heap_right.jpg": "half heap against the box's dark wall on its left (right flank): "
-                           "white glass beads on grey, a column collapse; a rounded cone, tilt -2°",
+                           "white glass beads on grey, a column collapse; a rounded cone, "
+                           "tilt -2°",
     "beads_on_gradient.jpg": "white beads on a grey background with a strong brightness "
                              "gradient: Otsu on grey splits the background, the colour "
                              "background model does not",
@@ -160,7 +161,8 @@ def _case(name: str) -> tuple[np.ndarray, dict]:
             H, w, run, c = 40.0, 70.0, 140.0, 0.03
             # a Gaussian less 3 % of its height: a toe that ends, as real deposits do
             g = syn.gaussian_profile(H, w)
-            fn = lambda d: np.clip(g(d) - c * H, -1.0, None)      # noqa: E731 (of the distance from the wall)
+            def fn(d):                                    # of the distance from the wall
+                return np.clip(g(d) - c * H, -1.0, None)
             sc = _case_scene(base_col=0.78 * 1200, tilt_deg=1.5, seed=31)
             layers = syn.half_heap_layers(fn, wall_side="right", run_mm=run,
                                           heap_rgb=(0.30, 0.22, 0.15), wall_rgb=(0.76, 0.79, 0.81),

@@ -476,7 +476,8 @@ def flank_points(profile: Profile, flank: str) -> tuple[np.ndarray, np.ndarray]:
 
     ``left``: the points left of the crest (the heap rises to a crest at its right);
     ``right``: those right of it. The crest is the highest point, the one nearest the
-    wall among points within the profile's roughness of the maximum. Raises :class:`InputError` if that flank is too
+    wall among points within the profile's roughness of the maximum. Raises
+    :class:`InputError` if that flank is too
     short, flat, or does not come down to below half the crest height.
     """
     if not isinstance(profile, Profile):

@@ -324,7 +324,7 @@ HALF_WALL_HEIGHT = 0.5
 
 
 def check_roi(roi, shape: tuple[int, int]) -> tuple[int, int, int, int] | None:
-    """Validate a region of interest ``(x0, y0, x1, y1)`` (pixels; x1, y1 exclusive) in ``shape``."""
+    """Check a region of interest ``(x0, y0, x1, y1)`` (pixels; x1, y1 exclusive) in ``shape``."""
     if roi is None:
         return None
     try:

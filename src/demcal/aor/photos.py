@@ -212,7 +212,7 @@ def measure_one(path, opts: PhotoOptions) -> PhotoResult:
 def measure_batch(paths: Sequence, opts: PhotoOptions,
                   progress: Callable[[int, str], None] | None = None
                   ) -> tuple[dict, list[PhotoResult]]:
-    """Measure each photo independently: ({"photos", "mean_deg", "sd_deg", "n", "n_failed"}, results).
+    """Measure each photo on its own: ({"photos", "mean_deg", "sd_deg", "n", "n_failed"}, results).
 
     ``mean_deg`` and ``sd_deg`` (ddof = 1; None below two) are over the photos
     measured, ``n`` of them; ``mean_deg`` is None when none was. ``progress(i, path)``
