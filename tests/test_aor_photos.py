@@ -281,3 +281,13 @@ def test_case_generator_reproduces_the_bundled_case(tmp_path):
     a = iio.imread(tmp_path / "half_heap_right.jpg").astype(int)
     b = iio.imread(EXAMPLES_DIR / "half_heap_right.jpg").astype(int)
     assert np.abs(a - b).mean() < 1.0
+
+
+def test_half_heap_cut_by_the_roi_at_its_crest():
+    # the ROI ends just before the wall: the crest meets the ROI's edge, still a half heap
+    info = _info("half_heap_left.jpg")
+    rec = measure_one(EXAMPLES_DIR / "half_heap_left.jpg",
+                      _opts(info["args"], roi=(0, 0, 930, 800))).record
+    assert rec["flank"] == "left" and "region's right edge" in rec["flank_reason"]
+    assert rec["warnings"] == []
+    assert abs(rec["left_deg"] - info["answer"]["gaussian"]["left_deg"]) < TOL
