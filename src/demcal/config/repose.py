@@ -28,8 +28,6 @@ from demcal.config.base import StrictModel, format_validation_error, read_toml
 from demcal.config.materials import ContactSpec, InteractionProperties, MaterialSpec
 from demcal.errors import InputError
 
-PRESETS_NAMES = ("quick", "paper")
-
 
 #: The shared schema (:mod:`demcal.config.materials`) under this module's older names.
 MaterialConfig = MaterialSpec
@@ -81,6 +79,13 @@ class ParticlesConfig(StrictModel):
     (EDEM's usual dynamic factory). ``fill = "packed"`` starts with all of them in a loose
     packing in the funnel; cohesive fills (surface energy ≳ 0.1 J/m²) then arch over the
     outlet and jam, as a real cohesive powder would.
+
+    ``stop_feed`` says when the factory stops: ``"count"`` (default) once all ``count``
+    spheres (or ``total_mass``) are in; ``"rim"`` also stops it as soon as the heap's foot
+    reaches the disc's rim, i.e. spheres at rest on the disc's outer ring (one mean
+    diameter wide) line ``rim_fraction`` of its circumference. The spheres already in the
+    funnel still pour out, so the heap covers the disc without the rim cutting it high up
+    (what the study photographed). The count is then the most that may be fed.
     """
 
     radius_mean: float = Field(gt=0)
@@ -93,6 +98,8 @@ class ParticlesConfig(StrictModel):
     feed_rate: float = Field(default=5000.0, gt=0)     # particles per second
     feed_interval: float = Field(default=0.01, gt=0)   # s between batches
     feed_zone: float = Field(default=0.5, gt=0, le=1)  # upper fraction of the funnel height
+    stop_feed: Literal["count", "rim"] = "count"
+    rim_fraction: float = Field(default=0.5, gt=0, le=1)
 
     @model_validator(mode="after")
     def _check(self) -> "ParticlesConfig":
@@ -230,9 +237,11 @@ class ReposeConfig(StrictModel):
 
 # Presets: partial tables laid over the model defaults (which are the study's instrument).
 PRESETS: dict[str, dict] = {
-    # The study's scale: the heap covers the 150 mm disc (60 000 spheres of 1 mm fed at
-    # 30 000 /s through a 40 mm outlet).
-    "paper": {"particles": {"feed_rate": 30000.0}},
+    # The study's scale: 1 mm spheres fed at 30 000 /s through a 40 mm outlet 150 mm above the
+    # 150 mm disc until the heap's foot lines half the rim (at most 60 000): the study
+    # photographed complete heaps covering the disc, which 60 000 spheres overflow (a dome
+    # the rim cuts above its inflection points, 13 Dec run). docs/repose.md.
+    "paper": {"particles": {"feed_rate": 30000.0, "stop_feed": "rim"}},
     # Small and fast, same physics: a 40 mm disc, 1000 spheres fed at 4000 /s through a 20 mm
     # outlet 40 mm above the disc (a 14 mm outlet jams from γ = 0.1 J/m² on); G at the bottom
     # of the range gives the largest Rayleigh step.
