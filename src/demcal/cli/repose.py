@@ -41,6 +41,9 @@ def repose(
         ("AoR (line fit, 20-80 % of the height)", f(res.line_fit_deg, ".2f", "°")),
         ("particles: start / heap / fell off / in funnel",
          f"{res.n_particles} / {res.n_heap} / {res.n_removed} / {res.n_in_funnel}"),
+        ("Bond number (particle-particle / particle-wall)",
+         f"{f(res.bond_number.get('particle_particle'), '.3g')} / "
+         f"{f(res.bond_number.get('particle_wall'), '.3g')}"),
         ("stopped because", res.stopped_because
          + (f" (quiet since {res.settled_time_s:.3f} s)" if res.settled_time_s is not None else "")),
         ("simulated time", f"{res.simulated_time_s:.3f} s in {res.steps} steps of {res.dt_s:.3g} s"),

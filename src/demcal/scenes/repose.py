@@ -57,6 +57,7 @@ class ReposeResult:
     dt_s: float
     seed: int
     n_inserted: int = 0              # got into the funnel (factory; = n_particles normally)
+    bond_number: dict[str, float] = field(default_factory=dict)  # Bo of the mean sphere (pp, pw)
     notes: list[str] = field(default_factory=list)  # jams, failed fits, engine warnings
     out_dir: str | None = None
     files: dict[str, str] = field(default_factory=dict)
@@ -497,6 +498,16 @@ def plot_heap_side(centres: np.ndarray, radii: np.ndarray, measurement: HeapMeas
 
 # ---------------------------------------------------------------------------- running
 
+def bond_number(cfg: ReposeConfig) -> dict[str, float]:
+    """Bond numbers Bo = F_c/(m g) of the mean sphere, particle-particle and particle-steel
+    (:func:`demcal.dem.bond.bond_numbers`; F_c = 3πγR* is the JKR law's largest tension)."""
+    from demcal.dem.bond import bond_numbers
+
+    return bond_numbers(cfg.particles.radius_mean, cfg.material.density,
+                        cfg.particle_particle.surface_energy,
+                        cfg.particle_steel.surface_energy).as_dict()
+
+
 def _finite_or_none(x):
     if isinstance(x, float) and not math.isfinite(x):
         return None
@@ -568,7 +579,7 @@ def run_repose(config: ReposeConfig, out_dir, progress: bool = False) -> ReposeR
         n_in_funnel=int(in_funnel.sum()), stopped_because=pour.stopped_because,
         settled_time_s=pour.settled_since, simulated_time_s=pour.simulated_time_s,
         wall_time_s=wall, steps=pour.steps, dt_s=pour.dt, seed=cfg.particles.seed,
-        n_inserted=pour.n_inserted, out_dir=str(out), files=files,
+        n_inserted=pour.n_inserted, out_dir=str(out), files=files, bond_number=bond_number(cfg),
     )
     notes = list(pour.warnings)
     if pour.n_inserted < pour.n_particles:
@@ -592,6 +603,7 @@ def run_repose(config: ReposeConfig, out_dir, progress: bool = False) -> ReposeR
                       "r_squared": [m.line_fit.left_r_squared, m.line_fit.right_r_squared]}
                      if m.line_fit is not None else None),
         "heap_height_mm": res.heap_height_mm,
+        "bond_number": res.bond_number,
         "fit": ({"y0": fit.y0, "A": fit.A, "xc": fit.xc, "w": fit.w, "stderr": dict(fit.stderr)}
                 if fit else None),
         "n_heap": res.n_heap,

@@ -1,0 +1,143 @@
+"""Heap-for-heap report: every run re-measured, the engines compared per γ, RESULTS.md updated.
+
+For each γ and each engine: the mean and sd over seeds of the line-fit, Gaussian and
+height/diameter AoR. The difference of the two engines' means is compared with the
+seed-to-seed spread (the pooled sd of one run, and the standard error of the difference,
+sd·√(1/n_a + 1/n_b)) and with the 2° target.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import platform
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+
+from pour import measure
+from results import update_section
+
+HERE = Path(__file__).resolve().parent
+RUNS = HERE / "runs"
+SECTION = "cross_lammps/heap_for_heap.py"
+METHODS = (("line_fit_deg", "line fit"), ("gaussian_deg", "Gaussian"),
+           ("height_diameter_deg", "height/diameter"))
+TARGET_DEG = 2.0
+
+
+def load_runs(runs: Path = RUNS) -> list[dict]:
+    """Every ``run.json`` under ``runs`` (main runs only: ``lammps_…`` and ``demcal_…``),
+    re-measured from ``final.npz`` when it is there."""
+    out = []
+    for p in sorted(runs.glob("*/run.json")):
+        engine = p.parent.name.split("_g")[0]
+        if engine not in ("lammps", "demcal"):
+            continue
+        rec = json.loads(p.read_text())
+        npz = p.parent / "final.npz"
+        if npz.is_file():
+            with np.load(npz) as d:
+                rec["measurement"] = measure(d["position"], d["radius"])
+        out.append(rec)
+    return out
+
+
+def _stats(values: list[float]) -> tuple[float, float, int]:
+    v = np.array([x for x in values if x is not None and math.isfinite(x)], float)
+    if v.size == 0:
+        return math.nan, math.nan, 0
+    return float(v.mean()), float(v.std(ddof=1)) if v.size > 1 else math.nan, int(v.size)
+
+
+def compare(runs: list[dict]) -> list[dict]:
+    """One row per (γ, method): each engine's mean/sd/n, the difference and the spread."""
+    rows = []
+    for gamma in sorted({r["gamma"] for r in runs}):
+        by = {e: [r for r in runs if r["gamma"] == gamma and r["engine"] == e]
+              for e in ("demcal", "lammps")}
+        for key, label in METHODS:
+            d = _stats([r["measurement"][key] for r in by["demcal"]])
+            m = _stats([r["measurement"][key] for r in by["lammps"]])
+            diff = d[0] - m[0]
+            sds = [s for s in (d[1], m[1]) if math.isfinite(s)]
+            pooled = (math.sqrt(((d[2] - 1) * d[1] ** 2 + (m[2] - 1) * m[1] ** 2)
+                                / (d[2] + m[2] - 2)) if len(sds) == 2 else
+                      (sds[0] if sds else math.nan))
+            se = pooled * math.sqrt(1 / d[2] + 1 / m[2]) if d[2] and m[2] else math.nan
+            rows.append({"gamma": gamma, "method": label, "demcal": d, "lammps": m,
+                         "difference": diff, "seed_sd": pooled, "se_difference": se,
+                         "within_target": bool(abs(diff) <= TARGET_DEG) if math.isfinite(diff)
+                         else None})
+    return rows
+
+
+def _fmt(s: tuple[float, float, int]) -> str:
+    mean, sd, n = s
+    if n == 0:
+        return "—"
+    return f"{mean:.1f}" + (f" ± {sd:.1f}" if math.isfinite(sd) else "") + f" (n={n})"
+
+
+def table(rows: list[dict]) -> str:
+    head = ("| γ (J/m²) | method | demcal mean ± sd (°) | LAMMPS mean ± sd (°) | "
+            "difference (°) | seed sd (°) | within 2° |\n|---:|---|---:|---:|---:|---:|---|")
+    body = []
+    for r in rows:
+        diff = f"{r['difference']:+.1f}" if math.isfinite(r["difference"]) else "—"
+        sd = f"{r['seed_sd']:.1f}" if math.isfinite(r["seed_sd"]) else "—"
+        ok = {True: "yes", False: "**no**", None: "—"}[r["within_target"]]
+        body.append(f"| {r['gamma']:g} | {r['method']} | {_fmt(r['demcal'])} | "
+                    f"{_fmt(r['lammps'])} | {diff} | {sd} | {ok} |")
+    return "\n".join([head, *body])
+
+
+def runs_table(runs: list[dict]) -> str:
+    head = ("| engine | γ | seed | line fit (°) | Gaussian (°) | H/D (°) | on the heap | "
+            "removed | KE at end (J) | wall (s) | load |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    body = []
+    for r in sorted(runs, key=lambda r: (r["gamma"], r["engine"], r["seed"])):
+        m = r["measurement"]
+
+        def f(x):
+            return f"{x:.1f}" if x is not None and math.isfinite(x) else "—"
+        body.append(f"| {r['engine']} | {r['gamma']:g} | {r['seed']} | {f(m['line_fit_deg'])} | "
+                    f"{f(m['gaussian_deg'])} | {f(m['height_diameter_deg'])} | {m['n_heap']} | "
+                    f"{r['n_removed']} | {r['kinetic_energy_end_J']:.2g} | {r['wall_s']:.0f} | "
+                    f"{r['load_end']:.1f} |")
+    return "\n".join([head, *body])
+
+
+def main(write: bool = True) -> None:
+    runs = load_runs()
+    if not runs:
+        raise SystemExit(f"error: no runs in {RUNS}")
+    rows = compare(runs)
+    spec = runs[0]["spec"]
+    stamp = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+    text = "\n".join([
+        f"Report {stamp}, {platform.machine()}, {os.cpu_count()} CPU cores; "
+        "`python benchmarks/cross_lammps/heap_for_heap.py report`. The same pour in both "
+        f"engines with LAMMPS's law (`lammps_jkr`): {spec['n']} spheres of "
+        f"{spec['radius_mean'] * 1e3:g} ± {spec['radius_sd'] * 1e3:g} mm, ρ = {spec['density']:g}, "
+        f"G = {spec['shear_modulus']:g} Pa, falling from a column of {spec['column_radius'] * 1e3:g} mm "
+        f"radius onto a {spec['disc_diameter'] * 1e3:g} mm steel disc; μ_s = {spec['static_friction']}, "
+        f"μ_roll = {spec['rolling_friction']}, e = {spec['restitution_target']} at 1 m/s (η_n0), "
+        f"particle-steel γ = {spec['wall_surface_energy']}; dt = {spec['dt_rayleigh_fraction']:.0%} "
+        f"of the Rayleigh step, {spec['t_end']} s simulated. Both measured by demcal's estimator "
+        "(heap_profile, 4 azimuths, 0.5 mm pixels). Wall times are on the shared, loaded machine "
+        "(load in the last column), one core per run: not speed figures.",
+        "",
+        table(rows),
+        "",
+        "Runs:",
+        "",
+        runs_table(runs),
+    ])
+    print(text)
+    if write:
+        update_section(SECTION, text)
+        (HERE / "comparison.json").write_text(json.dumps(rows, indent=1) + "\n")
+        print(f"\nwrote the {SECTION!r} section of RESULTS.md and comparison.json")
