@@ -17,9 +17,13 @@ def calibrate(
 ) -> None:
     """Run (or resume) a calibration campaign: target AoR → screening → Box-Behnken →
     response surface → optimizer → verification runs → report."""
+    from demcal.calibrate.bond import bond_number_lines
     from demcal.calibrate.campaign import run_campaign
+    from demcal.config.campaign import load_campaign
     from demcal.errors import SimulationError
 
+    for line in bond_number_lines(*load_campaign(campaign)):   # stderr: --json keeps stdout clean
+        typer.echo(line, err=True)
     try:
         res = run_campaign(campaign, out, scheduler=scheduler, progress=True)
     except SimulationError as exc:   # e.g. a worker process died: resumable, not a user mistake
