@@ -63,16 +63,41 @@ def scene_toml(spec: PourSpec, gamma: float, x: np.ndarray, r: np.ndarray) -> st
     return "\n".join(lines)
 
 
-def run(spec: PourSpec, gamma: float, seed: int, out: Path) -> dict:
-    """Run the pour in demcal in ``out``; returns the run record (final state in final.npz)."""
+def direct_simulation(spec: PourSpec, gamma: float, x: np.ndarray, r: np.ndarray):
+    """The same pour built with the engine's Python API (no scene file)."""
+    from demcal.dem.materials import InteractionPair
+    from demcal.dem.simulation import ParticleSet, Simulation
+    from demcal.dem.walls import DiscWall
+
+    c = coefficients(spec, gamma)
+    lo, hi = box(spec, x)
+    pairs = [InteractionPair(("bulk", other), None, c.static_friction, c.rolling_friction, g,
+                             eta_n0=c.eta_n0, rolling_stiffness=c.rolling_stiffness,
+                             rolling_damping_coefficient=c.rolling_damping)
+             for other, g in (("bulk", c.surface_energy), ("steel", c.wall_surface_energy))]
+    disc = DiscWall(center=(0.0, 0.0, 0.0), normal=(0.0, 0.0, 1.0),
+                    radius=spec.disc_diameter / 2, material="steel")
+    return Simulation([spec.material, spec.steel], pairs, ParticleSet(x, r, "bulk"), [disc],
+                      dt=spec.dt, domain_min=lo, domain_max=hi, contact="lammps_jkr")
+
+
+def run(spec: PourSpec, gamma: float, seed: int, out: Path, via_scene: bool = True) -> dict:
+    """Run the pour in demcal in ``out``; returns the run record (final state in final.npz).
+
+    ``via_scene``: load the written ``scene.toml`` (what ``demcal simulate`` would run);
+    otherwise build the same simulation with the Python API.
+    """
     import demcal
-    from demcal.config.scene import build_simulation, load_scene
 
     out.mkdir(parents=True, exist_ok=True)
     x, r = initial_state(spec, seed)
     (out / "scene.toml").write_text(scene_toml(spec, gamma, x, r))
-    scene = load_scene(out / "scene.toml")
-    sim = build_simulation(scene)
+    if via_scene:
+        from demcal.config.scene import build_simulation, load_scene
+
+        sim = build_simulation(load_scene(out / "scene.toml"))
+    else:
+        sim = direct_simulation(spec, gamma, x, r)
     history = []
 
     def log_ke(s) -> bool:
@@ -87,6 +112,7 @@ def run(spec: PourSpec, gamma: float, seed: int, out: Path) -> dict:
     np.savez_compressed(out / "final.npz", position=pos, radius=r)
     return {
         "engine": "demcal",
+        "built": "scene.toml" if via_scene else "Python API",
         "version": demcal.__version__,
         "gamma": gamma, "seed": seed, "steps": res.steps, "dt": sim.dt,
         "simulated_time_s": float(sim.time), "wall_s": wall,

@@ -38,7 +38,8 @@ def write_json(path: Path, obj) -> None:
     tmp.replace(path)
 
 
-def cmd_run(engine: str, gamma: float, seed: int, sets: list[str], tag: str) -> None:
+def cmd_run(engine: str, gamma: float, seed: int, sets: list[str], tag: str,
+            direct: bool = False) -> None:
     from pour import PourSpec
 
     changes = {}
@@ -56,7 +57,7 @@ def cmd_run(engine: str, gamma: float, seed: int, sets: list[str], tag: str) -> 
     else:
         import demcal_side
 
-        rec = demcal_side.run(spec, gamma, seed, out)
+        rec = demcal_side.run(spec, gamma, seed, out, via_scene=not direct)
     import numpy as np
 
     from pour import measure, spec_dict
@@ -81,6 +82,8 @@ def main() -> None:
         p.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                        help="change a PourSpec field (a variant; use with --tag)")
         p.add_argument("--tag", default="", help="suffix of the run folder's engine name")
+        p.add_argument("--direct", action="store_true",
+                       help="demcal: build with the Python API instead of the scene file")
     rp = sub.add_parser("report", help="measure all runs, compare, write RESULTS.md")
     rp.add_argument("--no-write", action="store_true")
     args = ap.parse_args()
@@ -89,7 +92,7 @@ def main() -> None:
 
         lammps_side.ensure_library_path()
     if args.cmd in ("lammps", "demcal"):
-        cmd_run(args.cmd, args.gamma, args.seed, args.set, args.tag)
+        cmd_run(args.cmd, args.gamma, args.seed, args.set, args.tag, args.direct)
     else:
         import report
 
