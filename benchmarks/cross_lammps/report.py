@@ -110,6 +110,29 @@ def runs_table(runs: list[dict]) -> str:
     return "\n".join([head, *body])
 
 
+def variants_table(runs: Path = RUNS / "explore") -> str:
+    """The pours tried while choosing the geometry (``runs/explore/``), by what differed."""
+    from dataclasses import asdict
+
+    from pour import PourSpec
+
+    now = asdict(PourSpec())
+    head = ("| run | differs from the final pour | line fit (°) | H/D (°) | on the heap |\n"
+            "|---|---|---:|---:|---:|")
+    body = []
+    for p in sorted(runs.glob("*/run.json")):
+        rec = json.loads(p.read_text())
+        m = rec["measurement"]
+        diff = ", ".join(f"{k} = {v:g}" for k, v in rec["spec"].items()
+                         if k in now and v != now[k] and isinstance(v, (int, float)))
+        missing = [k for k in now if k not in rec["spec"]]
+        if missing:
+            diff += " (no disc: an infinite plate)" if "disc_diameter" in missing else ""
+        body.append(f"| {p.parent.name} | {diff or '—'} | {m['line_fit_deg']:.1f} | "
+                    f"{m['height_diameter_deg']:.1f} | {m['n_heap']} |")
+    return "\n".join([head, *body]) if body else ""
+
+
 def main(write: bool = True) -> None:
     runs = load_runs()
     if not runs:
@@ -136,6 +159,14 @@ def main(write: bool = True) -> None:
         "",
         runs_table(runs),
     ])
+    variants = variants_table()
+    if variants:
+        text += ("\n\nPours tried while choosing the geometry (LAMMPS, γ as in the name, seed 1): "
+                 "first an infinite steel plate under a 5.5 mm column falling from up to 375 mm "
+                 "(γ = 0.1: a pancake 130 mm wide and 7 mm high, line fit 14.3°, H/D 6.6°, 2174 "
+                 "spheres; its files were overwritten), then the 50 mm disc with narrower or "
+                 "faster streams, which sent most spheres off the disc; the final pour is the "
+                 "wide, low column with μ_roll = 0.3.\n\n" + variants)
     print(text)
     if write:
         update_section(SECTION, text)
