@@ -139,3 +139,22 @@ def test_calibrate_cli_warns_before_running(tmp_path, monkeypatch):
     assert calls and res.exit_code == 1
     assert "particle-particle 3.95–105" in res.output
     assert "expect columns" in res.output
+
+
+def test_pull_off_is_asked_of_the_normal_law():
+    from demcal.config.repose import build_config
+    from demcal.dem.bond import normal_law_pull_off
+    from demcal.scenes.repose import bond_number
+
+    # every JKR law of the registry: F_c = 3π · 0.3 · 5e-4 = 1.41372e-3 N; Hertz: none
+    for name in ("jkr_edem_v1", "jkr_edem_v2", "jkr_lammps"):
+        assert normal_law_pull_off(name, 0.3, 5e-4, 1.43e6) == pytest.approx(1.41372e-3, rel=1e-5)
+    assert normal_law_pull_off("hertz", 0.3, 5e-4, 1.43e6) == 0.0
+    sets = ["particle_particle.surface_energy=0.89", "material.density=1200.0"]
+    law = [f"{t}.{k}={v}" for t in ("particle_particle", "particle_steel")
+           for k, v in (("eta_n0", 1e7), ("rolling_stiffness", 1.0),
+                        ("rolling_damping_coefficient", 1e-3))]
+    lammps = build_config(preset="quick", sets=sets + ['contact.preset="lammps_jkr"', *law])
+    assert bond_number(lammps)["particle_particle"] == pytest.approx(BO_PP_089, rel=1e-4)
+    hertz = build_config(preset="quick", sets=sets + ['contact.normal="hertz"'])
+    assert bond_number(hertz) == {"particle_particle": 0.0, "particle_wall": 0.0}

@@ -58,7 +58,7 @@ def scene_toml(spec: PourSpec, gamma: float, x: np.ndarray, r: np.ndarray) -> st
     lines += ["[[walls]]", 'type = "disc"', 'material = "steel"', "center = [0.0, 0.0, 0.0]",
               "normal = [0.0, 0.0, 1.0]", f"radius = {spec.disc_diameter / 2!r}", ""]
     for i in range(len(r)):
-        lines += ["[[particles]]", 'material = "bulk"', f"radius = {r[i]!r}",
+        lines += ["[[particles]]", 'material = "bulk"', f"radius = {float(r[i])!r}",
                   f"position = {_toml_value([float(v) for v in x[i]])}", ""]
     return "\n".join(lines)
 
@@ -107,9 +107,12 @@ def run(spec: PourSpec, gamma: float, seed: int, out: Path, via_scene: bool = Tr
     t0 = time.perf_counter()
     res = sim.run(spec.steps * spec.dt, stop_when=log_ke, check_every=0.01)
     wall = time.perf_counter() - t0
-    pos = np.full((spec.n, 3), np.nan)
-    pos[np.flatnonzero(sim.active)] = sim.positions
-    np.savez_compressed(out / "final.npz", position=pos, radius=r)
+    pos, vel = np.full((spec.n, 3), np.nan), np.full((spec.n, 3), np.nan)
+    live = np.flatnonzero(sim.active)
+    pos[live], vel[live] = sim.positions, sim.velocities
+    np.savez_compressed(out / "final.npz", position=pos, radius=r, velocity=vel)
+    mass = spec.density * 4.0 / 3.0 * np.pi * r[live] ** 3
+    ke_trans = float(0.5 * np.sum(mass * np.sum(vel[live] ** 2, axis=1)))
     return {
         "engine": "demcal",
         "built": "scene.toml" if via_scene else "Python API",
@@ -117,7 +120,8 @@ def run(spec: PourSpec, gamma: float, seed: int, out: Path, via_scene: bool = Tr
         "gamma": gamma, "seed": seed, "steps": res.steps, "dt": sim.dt,
         "simulated_time_s": float(sim.time), "wall_s": wall,
         "n_final": int(sim.n_particles), "n_removed": spec.n - int(sim.n_particles),
-        "kinetic_energy_end_J": float(sim.kinetic_energy()),
-        "kinetic_energy_history": history,
+        "kinetic_energy_end_J": ke_trans,            # translational, as LAMMPS's ke
+        "kinetic_energy_total_end_J": float(sim.kinetic_energy()),   # + rotational
+        "kinetic_energy_history": history,           # translational + rotational
         "load_end": os.getloadavg()[0],
     }

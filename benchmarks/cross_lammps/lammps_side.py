@@ -100,10 +100,9 @@ def run(spec: PourSpec, gamma: float, seed: int, out: Path) -> dict:
               re.findall(r"^\s*(\d+)\s+(\d+)\s+([0-9.eE+-]+)\s*$", log, re.M)]
     dump = np.loadtxt(out / "final.dump", skiprows=9)
     ids = dump[:, 0].astype(int) - 1
-    pos = np.full((spec.n, 3), np.nan)
-    pos[ids] = dump[:, 2:5]
-    rad = r.copy()
-    np.savez_compressed(out / "final.npz", position=pos, radius=rad)
+    pos, vel = np.full((spec.n, 3), np.nan), np.full((spec.n, 3), np.nan)
+    pos[ids], vel[ids] = dump[:, 2:5], dump[:, 5:8]
+    np.savez_compressed(out / "final.npz", position=pos, radius=r, velocity=vel)
     version = re.search(r"LAMMPS \(([^)]*)\)", log)
     natoms = thermo[-1][1] if thermo else len(ids)
     return {
@@ -112,7 +111,7 @@ def run(spec: PourSpec, gamma: float, seed: int, out: Path) -> dict:
         "gamma": gamma, "seed": seed, "steps": spec.steps, "dt": spec.dt,
         "simulated_time_s": spec.steps * spec.dt, "wall_s": wall,
         "n_final": int(natoms), "n_removed": spec.n - int(natoms),
-        "kinetic_energy_end_J": thermo[-1][2] if thermo else None,
+        "kinetic_energy_end_J": thermo[-1][2] if thermo else None,   # translational (ke)
         "kinetic_energy_history": [(s * spec.dt, ke) for s, _, ke in thermo],
         "load_end": os.getloadavg()[0],
     }

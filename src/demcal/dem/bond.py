@@ -41,6 +41,31 @@ def jkr_pull_off_force(surface_energy: float, r_eff: float) -> float:
     return 3.0 * math.pi * surface_energy * r_eff
 
 
+def normal_law_pull_off(normal: str, surface_energy: float, r_eff: float, e_eff: float,
+                        registry=None) -> float:
+    """Largest tension (N) of the registered normal sub-model ``normal``, asked of the law.
+
+    The sub-model's own kernel is evaluated at touch (δ = 0, contact already made for the
+    hysteretic laws) and its ``F_pulloff`` returned: 3πγR* for every JKR law, 0 for Hertz.
+    ``surface_energy`` (J/m²) is the only interaction key a normal law may read here.
+    """
+    import numpy as np
+
+    if registry is None:
+        from demcal.dem.submodels.registry import REGISTRY as registry
+    model = registry.get("normal", normal)
+    values = {"surface_energy": float(surface_energy)}
+    unknown = [p.name for p in model.params if p.name not in values]
+    if unknown:
+        raise InputError(f"normal model {normal!r}: cannot compute its pull-off force "
+                         f"(needs {', '.join(unknown)})")
+    params = [values[p.name] for p in model.params]
+    k = model.kernels
+    pre = k.prepare(r_eff, e_eff, *params)
+    hist = (np.ones((1, len(model.history))),  0, 0) if model.history else ()
+    return float(k.force(0.0, r_eff, e_eff, pre, *params, *hist)[4])
+
+
 def sphere_weight(radius: float, density: float, gravity: float = GRAVITY) -> float:
     """m g = ρ (4/3)πR³ g (N) of a sphere of radius R (m) and density ρ (kg/m³)."""
     if not (radius > 0 and density > 0 and gravity > 0):

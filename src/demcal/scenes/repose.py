@@ -488,12 +488,21 @@ def plot_heap_side(centres: np.ndarray, radii: np.ndarray, measurement: HeapMeas
 
 def bond_number(cfg: ReposeConfig) -> dict[str, float]:
     """Bond numbers Bo = F_c/(m g) of the mean sphere, particle-particle and particle-steel
-    (:func:`demcal.dem.bond.bond_numbers`; F_c = 3πγR* is the JKR law's largest tension)."""
-    from demcal.dem.bond import bond_numbers
+    (:func:`demcal.dem.bond.bond_numbers`); F_c is the largest tension of the configured
+    normal law (3πγR* for JKR, 0 for Hertz)."""
+    from demcal.dem.bond import bond_numbers, normal_law_pull_off
+    from demcal.dem.materials import effective_youngs_modulus
 
-    return bond_numbers(cfg.particles.radius_mean, cfg.material.density,
-                        cfg.particle_particle.surface_energy,
-                        cfg.particle_steel.surface_energy).as_dict()
+    mat, steel = cfg.material.to_engine(), cfg.steel.to_engine()
+    normal = cfg.contact_model().normal
+    r = cfg.particles.radius_mean
+    e_eff = {r / 2.0: effective_youngs_modulus(mat, mat), r: effective_youngs_modulus(mat, steel)}
+
+    def pull_off(gamma: float, r_eff: float) -> float:
+        return normal_law_pull_off(normal, gamma, r_eff, e_eff[r_eff])
+
+    return bond_numbers(r, mat.density, cfg.particle_particle.surface_energy,
+                        cfg.particle_steel.surface_energy, pull_off=pull_off).as_dict()
 
 
 def _finite_or_none(x):
