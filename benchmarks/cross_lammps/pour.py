@@ -3,13 +3,14 @@
 The pour
 --------
 ``N`` spheres (radius 1 ± 0.1 mm, normal truncated at ±3 sd, ρ = 1200 kg/m³, G = 1 MPa,
-ν = 0.3) start at rest in a vertical column above an infinite steel plate (z = 0) and fall
-under gravity. The column is a stack of hexagonal layers (HCP-like, spacing
-s = 2 r_max + 0.1 mm, layers s·√(2/3) apart) inside a circle of 5.5 mm, every site jittered
-by at most 25 µm per axis, radii dealt to sites at random: no two spheres overlap, and since
-all of them fall with the same acceleration none touch in flight. The bottom layers land
-first: a stream of ~10 000 spheres/s, ~14 mm wide, that builds a heap. Everything (radii,
-jitter, order) comes from the seed, so both engines start from the identical state.
+ν = 0.3) start at rest in a vertical column above a 50 mm steel disc (face at z = 0) and
+fall under gravity. The column is a stack of hexagonal layers (spacing s = 2 r_max + 0.1 mm,
+layers s·√(2/3) apart) inside a circle of 13 mm, the lowest 6 mm above the disc, every site
+jittered by at most 25 µm per axis, radii dealt to sites at random: no two spheres overlap,
+and since all of them fall with the same acceleration none touch in flight. The bottom
+layers land first (impacts up to ~1.2 m/s, the last at ~0.12 s) and build a heap on the
+disc; spheres that roll off fall out of the box. Everything (radii, jitter, order) comes
+from the seed, so both engines start from the identical state.
 
 Both engines run the same contact law, LAMMPS's
 

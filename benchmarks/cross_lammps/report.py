@@ -83,15 +83,22 @@ def _fmt(s: tuple[float, float, int]) -> str:
 
 def table(rows: list[dict]) -> str:
     head = ("| γ (J/m²) | method | demcal mean ± sd (°) | LAMMPS mean ± sd (°) | "
-            "difference (°) | seed sd (°) | within 2° |\n|---:|---|---:|---:|---:|---:|---|")
+            "difference (°) | seed sd (°) | SE of the difference (°) | within 2° |\n"
+            "|---:|---|---:|---:|---:|---:|---:|---|")
     body = []
     for r in rows:
         diff = f"{r['difference']:+.1f}" if math.isfinite(r["difference"]) else "—"
         sd = f"{r['seed_sd']:.1f}" if math.isfinite(r["seed_sd"]) else "—"
+        se = f"{r['se_difference']:.1f}" if math.isfinite(r["se_difference"]) else "—"
         ok = {True: "yes", False: "**no**", None: "—"}[r["within_target"]]
         body.append(f"| {r['gamma']:g} | {r['method']} | {_fmt(r['demcal'])} | "
-                    f"{_fmt(r['lammps'])} | {diff} | {sd} | {ok} |")
+                    f"{_fmt(r['lammps'])} | {diff} | {sd} | {se} | {ok} |")
     return "\n".join([head, *body])
+
+
+def ke_mark(r: dict) -> str:
+    """† where a demcal run recorded only the total (translational + rotational) energy."""
+    return "†" if r["engine"] == "demcal" and "kinetic_energy_total_end_J" not in r else ""
 
 
 def runs_table(runs: list[dict]) -> str:
@@ -105,7 +112,7 @@ def runs_table(runs: list[dict]) -> str:
             return f"{x:.1f}" if x is not None and math.isfinite(x) else "—"
         body.append(f"| {r['engine']} | {r['gamma']:g} | {r['seed']} | {f(m['line_fit_deg'])} | "
                     f"{f(m['gaussian_deg'])} | {f(m['height_diameter_deg'])} | {m['n_heap']} | "
-                    f"{r['n_removed']} | {r['kinetic_energy_end_J']:.2g} | {r['wall_s']:.0f} | "
+                    f"{r['n_removed']} | {r['kinetic_energy_end_J']:.2g}{ke_mark(r)} | {r['wall_s']:.0f} | "
                     f"{r['load_end']:.1f} |")
     return "\n".join([head, *body])
 
@@ -158,6 +165,13 @@ def main(write: bool = True) -> None:
         "Runs:",
         "",
         runs_table(runs),
+        "",
+        "KE at end: translational kinetic energy of all spheres left (LAMMPS `ke`); † demcal "
+        "runs made before velocities were saved record translational + rotational energy. "
+        "Where both are known, demcal's rotational part is ~99 % of its total (1.0e-7 J of "
+        "which 1.3e-9 J translational, γ = 0.1 seed 4): spheres spinning about their contact "
+        "normal, which neither law resists (no twisting model in either); LAMMPS's `ke` "
+        "does not see rotation.",
     ])
     variants = variants_table()
     if variants:
