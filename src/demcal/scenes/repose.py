@@ -61,6 +61,7 @@ class ReposeResult:
     n_inserted: int = 0              # got into the funnel (factory; = n_particles normally)
     heap_shape: str = "heap"         # heap | truncated_above_inflection | tower | dome | flat | none
     engine_runs: int = 1
+    bond_number: dict[str, float] = field(default_factory=dict)  # Bo of the mean sphere (pp, pw)
     notes: list[str] = field(default_factory=list)  # jams, failed fits, engine warnings
     out_dir: str | None = None
     files: dict[str, str] = field(default_factory=dict)
@@ -592,6 +593,25 @@ def plot_heap_side(centres: np.ndarray, radii: np.ndarray, measurement: HeapMeas
 
 # ---------------------------------------------------------------------------- running
 
+def bond_number(cfg: ReposeConfig) -> dict[str, float]:
+    """Bond numbers Bo = F_c/(m g) of the mean sphere, particle-particle and particle-steel
+    (:func:`demcal.dem.bond.bond_numbers`); F_c is the largest tension of the configured
+    normal law (3πγR* for JKR, 0 for Hertz)."""
+    from demcal.dem.bond import bond_numbers, normal_law_pull_off
+    from demcal.dem.materials import effective_youngs_modulus
+
+    mat, steel = cfg.material.to_engine(), cfg.steel.to_engine()
+    normal = cfg.contact_model().normal
+    r = cfg.particles.radius_mean
+    e_eff = {r / 2.0: effective_youngs_modulus(mat, mat), r: effective_youngs_modulus(mat, steel)}
+
+    def pull_off(gamma: float, r_eff: float) -> float:
+        return normal_law_pull_off(normal, gamma, r_eff, e_eff[r_eff])
+
+    return bond_numbers(r, mat.density, cfg.particle_particle.surface_energy,
+                        cfg.particle_steel.surface_energy, pull_off=pull_off).as_dict()
+
+
 def _finite_or_none(x):
     if isinstance(x, float) and not math.isfinite(x):
         return None
@@ -665,7 +685,7 @@ def run_repose(config: ReposeConfig, out_dir, progress: bool = False) -> ReposeR
         settled_time_s=pour.settled_since, simulated_time_s=pour.simulated_time_s,
         wall_time_s=wall, steps=pour.steps, dt_s=pour.dt, seed=cfg.particles.seed,
         n_inserted=pour.n_inserted, out_dir=str(out), files=files, heap_shape=m.heap_shape,
-        engine_runs=pour.engine_runs,
+        engine_runs=pour.engine_runs, bond_number=bond_number(cfg),
     )
     notes = list(pour.warnings)
     if pour.feed_stop_reason == "the heap's foot reached the disc rim":
@@ -699,6 +719,7 @@ def run_repose(config: ReposeConfig, out_dir, progress: bool = False) -> ReposeR
         "fallback": ({"method": m.fallback, "angle_deg": m.line_fit.angle_deg}
                      if m.fallback and m.line_fit is not None else None),
         "profile_edge_mm": list(m.edge_mm),
+        "bond_number": res.bond_number,
         "fit": ({"y0": fit.y0, "A": fit.A, "xc": fit.xc, "w": fit.w, "stderr": dict(fit.stderr)}
                 if fit else None),
         "n_heap": res.n_heap,
