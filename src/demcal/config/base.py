@@ -1,50 +1,128 @@
-"""Shared pieces of the config models: strict models and one-line errors."""
+"""Shared pieces of the config models: strict models and one-line errors.
+
+Every config table derives from :class:`StrictModel`, which makes three checks model-wide,
+so no table can forget them: unknown keys are errors, numbers must be finite (NaN and
+±inf are refused with "must be finite"), and ``true``/``false`` is never taken for a
+number (pydantic's lax mode would read ``density = true`` as 1 kg/m³).
+"""
 
 from __future__ import annotations
 
+import math
 import tomllib
+import typing
 from pathlib import Path
-from typing import TypeVar
+from typing import Any, TypeVar
 
-from pydantic import BaseModel, ConfigDict, ValidationError
+from pydantic import BaseModel, ConfigDict, ValidationError, model_validator
+from pydantic_core import PydanticCustomError
 
 from demcal.errors import InputError
 
 M = TypeVar("M", bound=BaseModel)
 
 
-class StrictModel(BaseModel):
-    """A config table: unknown keys are errors (a typo must not be silently ignored)."""
+def _mentions(annotation: Any, kinds: tuple[type, ...]) -> bool:
+    """Whether a type annotation names one of ``kinds`` anywhere (Union, Annotated, tuple…)."""
+    if annotation in kinds:
+        return True
+    return any(_mentions(arg, kinds) for arg in typing.get_args(annotation))
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+
+def _bool_inside(value: Any) -> bool:
+    """A bool in ``value`` or in its lists/tuples (tables are checked by their own model)."""
+    if isinstance(value, bool):
+        return True
+    if isinstance(value, (list, tuple)):
+        return any(_bool_inside(v) for v in value)
+    return False
+
+
+class StrictModel(BaseModel):
+    """A config table: unknown keys, non-finite numbers and booleans for numbers are errors."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _no_bool_for_number(cls, data: Any) -> Any:
+        # A model validator, not a field one: pydantic forbids "before" validators on the
+        # discriminator fields of the wall tables.
+        if not isinstance(data, dict):
+            return data
+        for name, value in data.items():
+            field = cls.model_fields.get(name)
+            if field is None or not _bool_inside(value):
+                continue
+            ann = field.annotation
+            if _mentions(ann, (int, float)) and not _mentions(ann, (bool,)):
+                raise PydanticCustomError(
+                    "bool_for_number", "expected a number, got true/false", {"key": name})
+        return data
+
+
+def _got(value: Any) -> str:
+    if isinstance(value, float) and not math.isfinite(value):
+        return f" (got {value})"
+    return ""
 
 
 def format_validation_error(exc: ValidationError, source: str) -> str:
     """The first problem of a pydantic error as one line: ``source: key.path: message``."""
     err = exc.errors()[0]
-    loc = ".".join(str(p) for p in err["loc"]) or "<root>"
+    loc = ".".join(str(p) for p in err["loc"])
+    if err["type"] == "bool_for_number":   # raised by the table, about one of its keys
+        loc = ".".join(p for p in (loc, err["ctx"]["key"]) if p)
     msg = err["msg"]
-    if err["type"] == "extra_forbidden":
+    kind = err["type"]
+    if kind == "extra_forbidden":
         msg = "unknown key"
-    elif err["type"] == "missing":
+    elif kind == "missing":
         msg = "missing key"
+    elif kind == "finite_number":
+        msg = f"must be finite{_got(err.get('input'))}"
+    elif kind == "value_error":
+        msg = str(err.get("ctx", {}).get("error", msg))
+    elif kind == "recursion_loop":
+        msg = "nested too deeply"
     more = len(exc.errors()) - 1
     tail = f" (and {more} more problem{'s' if more > 1 else ''})" if more else ""
-    return f"{source}: {loc}: {msg}{tail}"
+    return f"{source}: {loc + ': ' if loc else ''}{msg}{tail}"
+
+
+def check_readable_file(path: str | Path, what: str = "file") -> Path:
+    """``path`` as a :class:`Path` if it is an existing regular file; else a one-line error
+    saying whether it is missing or a directory (or something else)."""
+    p = Path(path)
+    if p.is_dir():
+        raise InputError(f"{p}: is a directory, not a {what}")
+    if not p.exists():
+        raise InputError(f"{p}: no such file")
+    if not p.is_file():
+        raise InputError(f"{p}: not a regular file")
+    return p
+
+
+def parse_toml_text(text: str, source: str) -> dict:
+    """Parse TOML text; malformed or absurdly nested input is a one-line :class:`InputError`."""
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"{source}: not valid TOML: {exc}") from None
+    except RecursionError:
+        raise InputError(f"{source}: arrays or tables nested too deeply") from None
 
 
 def read_toml(path: str | Path) -> dict:
-    """Read a TOML file; a missing or malformed file is an :class:`InputError`."""
-    p = Path(path)
-    if not p.is_file():
-        raise InputError(f"{p}: no such file")
+    """Read a TOML file; a missing, unreadable or malformed file is an :class:`InputError`."""
+    p = check_readable_file(path, "TOML file")
     try:
-        with p.open("rb") as fh:
-            return tomllib.load(fh)
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"{p}: not valid TOML: {exc}") from None
+        text = p.read_bytes().decode("utf-8")
     except UnicodeDecodeError:
         raise InputError(f"{p}: not a text (TOML) file") from None
+    except OSError as exc:
+        raise InputError(f"{p}: cannot read ({exc.strerror})") from None
+    return parse_toml_text(text, str(p))
 
 
 def validate(model: type[M], data: dict, source: str) -> M:
@@ -53,6 +131,8 @@ def validate(model: type[M], data: dict, source: str) -> M:
         return model.model_validate(data)
     except ValidationError as exc:
         raise InputError(format_validation_error(exc, source)) from None
+    except RecursionError:
+        raise InputError(f"{source}: values nested too deeply") from None
 
 
 def load_toml(path: str | Path, model: type[M]) -> M:

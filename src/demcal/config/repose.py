@@ -260,6 +260,8 @@ def parse_set(item: str) -> tuple[list[str], object]:
         value = tomllib.loads(f"v = {raw}")["v"]
     except tomllib.TOMLDecodeError:
         value = raw
+    except RecursionError:
+        raise InputError(f"--set {key}: value nested too deeply") from None
     return key.split("."), value
 
 
@@ -309,7 +311,7 @@ def build_config(
     try:
         return ReposeConfig.model_validate(merged)
     except ValidationError as exc:
-        raise InputError(format_validation_error(exc, source).replace("Value error, ", "").replace(": <root>:", ":")) from None
+        raise InputError(format_validation_error(exc, source)) from None
 
 
 def load_repose_config(

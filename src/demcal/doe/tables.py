@@ -6,22 +6,27 @@ from pathlib import Path
 
 import pandas as pd
 
+from demcal.config.base import check_readable_file
 from demcal.errors import InputError
 
 
 def read_csv(path: str | Path) -> pd.DataFrame:
     """Read a CSV table; a missing, empty or malformed file is an :class:`InputError`."""
-    p = Path(path)
-    if not p.is_file():
-        raise InputError(f"{p}: no such file")
+    p = check_readable_file(path, "CSV file")
     try:
         df = pd.read_csv(p, comment="#", skipinitialspace=True)
+        # pandas renames a repeated column "x" to "x.1"; read the header as written to catch it
+        header = pd.read_csv(p, comment="#", skipinitialspace=True, header=None, nrows=1).iloc[0]
     except pd.errors.EmptyDataError:
         raise InputError(f"{p}: empty file") from None
-    except (pd.errors.ParserError, UnicodeDecodeError) as exc:
-        raise InputError(f"{p}: not a readable CSV file ({str(exc).splitlines()[0]})") from None
+    except (pd.errors.ParserError, UnicodeDecodeError, ValueError) as exc:
+        raise InputError(f"{p}: not a readable CSV file ({(str(exc).splitlines() or [''])[0]})") from None
     if df.empty:
         raise InputError(f"{p}: no data rows")
+    names = [str(c).strip() for c in header]
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise InputError(f"{p}: column {dup[0]!r} appears more than once")
     df.columns = [str(c).strip() for c in df.columns]
     return df
 
