@@ -76,10 +76,10 @@ def test_exponential_fit_exact_and_noisy():
 
 
 def test_aic_picks_the_generating_model():
-    x = np.linspace(0.0, 2.0, 15)
-    y_exp = 10 * np.exp(1.2 * x) + RNG.normal(0, 0.2, x.size)
+    x = np.linspace(0.0, 0.8, 15)   # moisture fractions; AoR 10-74°
+    y_exp = 10 * np.exp(2.5 * x) + RNG.normal(0, 0.2, x.size)
     assert fit_moisture(x, y_exp).best == "exponential"
-    y_lin = 5 * x + 30 + RNG.normal(0, 0.2, x.size)
+    y_lin = 50 * x + 20 + RNG.normal(0, 0.2, x.size)
     assert fit_moisture(x, y_lin).best == "linear"
     three = fit_moisture(x, y_exp, models=("linear", "exponential", "exponential_offset"))
     assert set(three.fits) == {"linear", "exponential", "exponential_offset"}
@@ -107,7 +107,7 @@ def test_bad_moisture_data(tmp_path):
         fit_moisture([0.1, 0.2, 0.3], [30, 30, 30])
     with pytest.raises(InputError, match="at least 5 points"):
         fit_model(CM[:4], CM[:4] + 30, "exponential_offset")
-    with pytest.raises(InputError, match="positive"):
+    with pytest.raises(InputError, match=r"angle of repose -1° is outside \(0, 90\)"):
         fit_model([0.1, 0.2, 0.3], [-1, 2, 3], "exponential")
     p = tmp_path / "m.csv"
     p.write_text("moisture,aor_deg\n0.1,30\n0.2,abc\n0.3,33\n")

@@ -1,7 +1,8 @@
 """Angle of repose against moisture content: linear and exponential models.
 
-Models of the AoR θ (degrees) against the moisture content ``Cm`` (as measured: a fraction
-or a percentage, on a wet or dry basis — the basis is recorded, not converted):
+Models of the AoR θ (degrees, in (0, 90)) against the moisture content ``Cm`` — a mass
+fraction in [0, 1] (not a percentage), on a wet or dry basis (the basis is recorded, not
+converted):
 
 - ``linear``:              θ = a·Cm + b
 - ``exponential``:         θ = a·exp(b·Cm)
@@ -156,6 +157,14 @@ def _check_xy(cm, aor) -> tuple[np.ndarray, np.ndarray]:
         raise InputError("moisture data contain empty or non-finite values")
     if x.size < 3:
         raise InputError(f"moisture data need at least 3 points, got {x.size}")
+    if x.min() < 0:
+        raise InputError(f"moisture {x.min():g} is negative: moisture is a fraction in [0, 1]")
+    if x.max() > 1:
+        hint = " (percent? divide by 100)" if x.max() <= 100 else ""
+        raise InputError(f"moisture {x.max():g} is above 1: moisture is a fraction in [0, 1]{hint}")
+    bad = (y <= 0) | (y >= 90)
+    if bad.any():
+        raise InputError(f"angle of repose {y[bad][0]:g}° is outside (0, 90) degrees")
     if np.ptp(x) == 0:
         raise InputError("all moisture values are equal: no relation to fit")
     if np.ptp(y) == 0:
@@ -218,9 +227,9 @@ def fit_moisture(cm, aor, *, models: Sequence[str] = ("linear", "exponential"),
     Parameters
     ----------
     cm : array_like
-        Moisture contents (fraction or %, as measured).
+        Moisture contents, mass fractions in [0, 1].
     aor : array_like
-        Angles of repose, degrees (replicates as separate points).
+        Angles of repose, degrees in (0, 90) (replicates as separate points).
     models : sequence of str
         Any of ``linear``, ``exponential``, ``exponential_offset``.
     basis : {"wet", "dry"}
@@ -333,12 +342,42 @@ class AoRPrediction:
                 "extrapolated": self.extrapolated}
 
 
+def check_moisture(value, data) -> float:
+    """Check a moisture content against the data a fit was made from; returns it as a float.
+
+    ``value`` must be a finite fraction in [0, 1], and no further outside the data's moisture
+    range ``[lo, hi]`` than the range's own span ``hi − lo`` (a farther value is almost always
+    a percent given for a fraction, or the reverse). ``data`` is a :class:`MoistureFit`, a
+    :class:`MoistureAnalysis` or a ``(lo, hi)`` pair. Raises :class:`InputError` naming the
+    value, the range and the likely mix-up.
+    """
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise InputError(f"moisture must be a number, got {value!r}") from None
+    if not math.isfinite(x):
+        raise InputError(f"moisture must be finite, got {x}")
+    if isinstance(data, MoistureAnalysis):
+        data = data.best_fit
+    lo, hi = data.moisture_range if isinstance(data, MoistureFit) else map(float, data)
+    if not 0 <= x <= 1:
+        hint = f"; percent? {x:g} % is {x / 100:g}" if 1 < x <= 100 else ""
+        raise InputError(f"moisture {x:g} is not a fraction in [0, 1]{hint}")
+    span = hi - lo
+    if x < lo - span or x > hi + span:
+        raise InputError(
+            f"moisture {x:g} is outside the data's range [{lo:g}, {hi:g}] by more than its span "
+            f"{span:g}: check that it is given as a fraction like the data (not percent)")
+    return x
+
+
 def predict_aor(analysis: MoistureAnalysis | MoistureFit, moisture: float, *, model: str | None = None,
                 level: float = 0.95) -> AoRPrediction:
     """Predict the AoR at ``moisture`` with a ``level`` prediction interval.
 
     ``model`` picks one of the fitted models; default the AIC choice. ``extrapolated`` is set
-    when ``moisture`` is outside the fitted data's range.
+    when ``moisture`` is outside the fitted data's range; farther out than that range's span
+    it is an error (:func:`check_moisture`).
     """
     if isinstance(analysis, MoistureFit):
         fit = analysis
@@ -347,12 +386,7 @@ def predict_aor(analysis: MoistureAnalysis | MoistureFit, moisture: float, *, mo
         if name not in analysis.fits:
             raise InputError(f"model {name!r} was not fitted (fitted: {', '.join(analysis.fits)})")
         fit = analysis.fits[name]
-    try:
-        x = float(moisture)
-    except (TypeError, ValueError):
-        raise InputError(f"moisture must be a number, got {moisture!r}") from None
-    if not math.isfinite(x):
-        raise InputError("moisture must be finite")
+    x = check_moisture(moisture, fit)
     lo, hi = fit.interval(x, level)
     lo_r, hi_r = fit.moisture_range
     return AoRPrediction(moisture=x, model=fit.model, aor_deg=float(fit.predict(x)), lower_deg=float(lo[0]),
