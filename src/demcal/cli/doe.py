@@ -86,6 +86,7 @@ def design(
     seed: Optional[int] = typer.Option(None, "--seed", help="Seed for run order and packing seeds."),
     factors: Optional[str] = typer.Option(None, "--factors", help="Comma-separated subset of factors (e.g. the significant ones for bbd)."),
     as_json: bool = typer.Option(False, "--json", help="Print a JSON summary."),
+    force: bool = typer.Option(False, "--force", help="Build a table larger than half the available memory anyway."),
 ) -> None:
     """Write a Plackett-Burman or Box-Behnken design table (actual units, packing seeds)."""
     from demcal.doe.designs import box_behnken, plackett_burman
@@ -108,12 +109,12 @@ def design(
     if kind == "pb":
         cp = center_points if center_points is not None else spec.pb_center_points
         df = plackett_burman(fs, runs if runs is not None else spec.pb_runs, center_points=cp,
-                             replicates=reps, randomize=rnd, seed=sd)
+                             replicates=reps, randomize=rnd, seed=sd, force=force)
     else:
         if runs is not None:
             raise InputError("--runs applies to pb designs only")
         cp = center_points if center_points is not None else spec.center_points
-        df = box_behnken(fs, cp, replicates=reps, randomize=rnd, seed=sd)
+        df = box_behnken(fs, cp, replicates=reps, randomize=rnd, seed=sd, force=force)
     write_csv(df, out)
     summary = {"design": kind, "out": str(out), "n_runs": int(len(df)),
                "factors": [f.name for f in fs],
@@ -276,12 +277,13 @@ def optimize_cmd(
     starts: int = typer.Option(24, "--starts", help="Multi-start points."),
     sweep: Optional[str] = typer.Option(None, "--sweep", help="Factor stepped along in the family of solutions."),
     family: bool = typer.Option(True, "--family/--no-family", help="Report a one-parameter family when one target leaves factors free."),
-    seed: int = typer.Option(0, "--seed", help="Seed of the starting points."),
+    seed: int = typer.Option(0, "--seed", help="Seed of the starting points (>= 0)."),
     as_json: bool = typer.Option(False, "--json", help="Print the solutions as JSON."),
+    force: bool = typer.Option(False, "--force", help="Lift the time and memory limits of the search."),
 ) -> None:
     """Find factor settings that give the target response(s) (Derringer–Suich desirability)."""
     from demcal.doe.model import ResponseModel
-    from demcal.doe.optimize import Goal, optimize
+    from demcal.doe.optimize import MAX_SECONDS, Goal, optimize
 
     ms = [ResponseModel.load(p) for p in models]
     names = [m.response for m in ms]
@@ -308,7 +310,8 @@ def optimize_cmd(
         raise InputError("one goal per response")
     fixed = {k: _float(v, f"--fix {k}") for k, v in _parse_pairs(fix, "--fix").items()}
     res = optimize(ms, goals, n_starts=starts, n_solutions=solutions, seed=seed, fixed=fixed,
-                   family=None if family else False, sweep=sweep)
+                   family=None if family else False, sweep=sweep,
+                   max_seconds=None if force else MAX_SECONDS)
     for w in res.warnings:
         _warn(w)
     out = res.to_dict()

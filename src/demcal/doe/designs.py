@@ -10,6 +10,7 @@ columns as ``dummy_1``, ``dummy_2``, ... (coded ±1).
 
 from __future__ import annotations
 
+import math
 from itertools import combinations
 from typing import Mapping, Sequence
 
@@ -19,6 +20,7 @@ from pyDOE3 import ff2n
 
 from demcal.doe.factors import DUMMY_PREFIX, Factor, check_factors
 from demcal.errors import InputError
+from demcal.resources import check_memory
 
 #: First rows of the cyclic Plackett-Burman designs (Plackett & Burman 1946, Biometrika 33,
 #: 305-325; also Montgomery, *Design and Analysis of Experiments*, Table 8.23). Row i + 1 is
@@ -86,15 +88,39 @@ def bbd_matrix(n_factors: int, center_points: int | None = None) -> np.ndarray:
     return np.vstack(rows)
 
 
+MAX_SEEDS = 2**31 - 1   # packing seeds are distinct integers in [1, 2³¹ − 1]
+
+
+def check_seed(seed) -> int:
+    """A random seed must be a non-negative integer (numpy's generators refuse others)."""
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise InputError(f"seed must be a non-negative integer, got {seed!r}")
+    return int(seed)
+
+
+def _check_size(n0: int, n_cols: int, replicates: int, seed, force: bool) -> None:
+    """Refuse a design whose table cannot be built: bad seed, too many rows for distinct
+    seeds, or more memory than the machine has (``n0`` rows per replicate, ``n_cols`` columns)."""
+    if isinstance(replicates, bool) or not isinstance(replicates, (int, np.integer)) or replicates < 1:
+        raise InputError(f"replicates must be an integer >= 1, got {replicates!r}")
+    check_seed(seed)
+    n_rows = n0 * int(replicates)
+    if n_rows > MAX_SEEDS:
+        raise InputError(f"{n_rows:.3g} runs ({replicates} replicates of {n0}) are more than the "
+                         f"{MAX_SEEDS:.3g} distinct packing seeds")
+    # 8 bytes a cell, and the copies numpy and pandas make while building and sorting it
+    check_memory(4 * 8.0 * n_rows * (n_cols + 6),
+                 f"a design of {n_rows:.3g} runs ({replicates} replicates of {n0})",
+                 force=force, hint="use fewer replicates or centre points (or --force)")
+
+
 def _seeds(n: int, rng: np.random.Generator) -> np.ndarray:
-    return rng.choice(2**31 - 1, size=n, replace=False).astype(np.int64) + 1
+    return rng.choice(MAX_SEEDS, size=n, replace=False).astype(np.int64) + 1
 
 
 def _finish(coded: np.ndarray, point_type: np.ndarray, factors: list[Factor], *,
             replicates: int, randomize: bool, seed: int,
             dummies: np.ndarray | None = None) -> pd.DataFrame:
-    if replicates < 1:
-        raise InputError("replicates must be >= 1")
     n0 = coded.shape[0]
     coded = np.tile(coded, (replicates, 1))
     point_type = np.tile(point_type, replicates)
@@ -127,7 +153,7 @@ def _finish(coded: np.ndarray, point_type: np.ndarray, factors: list[Factor], *,
 
 def plackett_burman(factors: Sequence[Factor], n_runs: int | None = None, *,
                     center_points: int = 0, replicates: int = 1,
-                    randomize: bool = False, seed: int = 0) -> pd.DataFrame:
+                    randomize: bool = False, seed: int = 0, force: bool = False) -> pd.DataFrame:
     """Plackett-Burman screening design.
 
     Parameters
@@ -145,7 +171,9 @@ def plackett_burman(factors: Sequence[Factor], n_runs: int | None = None, *,
     randomize : bool
         Randomise the run order within each replicate (reproducible with ``seed``).
     seed : int
-        Seed of the random generator for run order and packing seeds.
+        Seed of the random generator for run order and packing seeds (non-negative).
+    force : bool
+        Build a table that needs more than half the available memory anyway.
 
     Returns
     -------
@@ -163,6 +191,7 @@ def plackett_burman(factors: Sequence[Factor], n_runs: int | None = None, *,
         raise InputError(f"a {n_runs}-run Plackett-Burman design holds at most {n_runs - 1} factors, got {k}")
     if center_points < 0:
         raise InputError("center_points must be >= 0")
+    _check_size(n_runs + center_points, 2 * n_runs, replicates, seed, force)
     m = pb_matrix(n_runs)
     m = np.vstack([m, np.zeros((center_points, n_runs - 1))])
     point_type = np.r_[np.ones(n_runs), np.zeros(center_points)]
@@ -172,7 +201,8 @@ def plackett_burman(factors: Sequence[Factor], n_runs: int | None = None, *,
 
 
 def box_behnken(factors: Sequence[Factor], center_points: int | None = None, *,
-                replicates: int = 1, randomize: bool = False, seed: int = 0) -> pd.DataFrame:
+                replicates: int = 1, randomize: bool = False, seed: int = 0,
+                force: bool = False) -> pd.DataFrame:
     """Box-Behnken response-surface design for 3 to 7 factors.
 
     Parameters
@@ -183,10 +213,13 @@ def box_behnken(factors: Sequence[Factor], center_points: int | None = None, *,
         Centre runs per replicate; default as Minitab (3, 3, 6, 6, 6 for k = 3..7). Each gets
         a distinct packing ``seed``; with identical seeds DEM replicates are identical and
         lack of fit cannot be tested.
-    replicates, randomize, seed
+    replicates, randomize, seed, force
         As in :func:`plackett_burman`.
     """
     factors = check_factors(factors)
+    k = len(factors)
+    cp = BBD_DEFAULT_CENTER_POINTS.get(k, 6) if center_points is None else max(int(center_points), 0)
+    _check_size(2 * k * (k - 1) + cp, 2 * k, replicates, seed, force)   # 2k(k−1) ≥ the edge runs
     m = bbd_matrix(len(factors), center_points)
     point_type = (np.abs(m).sum(axis=1) > 0).astype(int)
     return _finish(m, point_type, factors, replicates=replicates, randomize=randomize, seed=seed)
@@ -229,6 +262,13 @@ def steepest_ascent(coefficients: Mapping[str, float], factors: Sequence[Factor]
         raise InputError("steepest ascent needs at least one non-zero coefficient")
     if direction == 0:
         raise InputError("direction must be +1 or -1")
+    if not (math.isfinite(step) and step > 0):
+        raise InputError(f"step must be a positive number, got {step!r}")
+    if isinstance(n_steps, bool) or not isinstance(n_steps, (int, np.integer)) or n_steps < 1:
+        raise InputError(f"steps must be an integer >= 1, got {n_steps!r}")
+    if not stay_in_box:   # inside the box the path ends within 2/step steps anyway
+        check_memory(300.0 * n_steps * (len(factors) + 1), f"a path of {n_steps} steps",
+                     hint="use fewer --steps")
     delta = np.sign(direction) * step * b / np.max(np.abs(b))
     x0 = np.zeros(len(factors)) if base is None else np.array(
         [float(f.to_coded(base[f.name])) for f in factors])

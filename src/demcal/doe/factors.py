@@ -165,7 +165,7 @@ class DesignSpec(StrictModel):
     pb_center_points: int = Field(default=0, ge=0)
     replicates: int = Field(default=1, ge=1)
     randomize: bool = False
-    seed: int = 0
+    seed: int = Field(default=0, ge=0)
     factors: list[str] | None = None   # subset (by name) for the Box-Behnken stage
 
 

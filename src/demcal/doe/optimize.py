@@ -20,16 +20,21 @@ request, a one-parameter family (:class:`SolutionFamily`).
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field, replace
 from typing import Mapping, Sequence
 
 import numpy as np
 from scipy.optimize import minimize
 
+from demcal.doe.designs import check_seed
 from demcal.doe.model import ResponseModel
 from demcal.errors import InputError
+from demcal.resources import check_memory, format_seconds
 
 GOALS = ("target", "minimize", "maximize")
+#: Default time budget of the multi-start search, s (``--force`` lifts it).
+MAX_SECONDS = 600.0
 
 
 @dataclass(frozen=True)
@@ -192,7 +197,8 @@ def _check_same_box(models: list[ResponseModel]) -> None:
 def optimize(models: ResponseModel | Sequence[ResponseModel], targets, *, n_starts: int = 24,
              n_solutions: int = 5, min_distance: float = 0.25, seed: int = 0,
              fixed: Mapping[str, float] | None = None, family: bool | None = None,
-             sweep: str | None = None, family_points: int = 11) -> OptimizationResult:
+             sweep: str | None = None, family_points: int = 11,
+             max_seconds: float | None = MAX_SECONDS) -> OptimizationResult:
     """Find factor settings that best meet the goals, by multi-start search in the box.
 
     Parameters
@@ -221,6 +227,11 @@ def optimize(models: ResponseModel | Sequence[ResponseModel], targets, *, n_star
         first-order influence (the one most likely to reach the target over its whole range).
     family_points : int
         Points of the family.
+    max_seconds : float or None
+        Time budget of the multi-start search: the time of the first starts, measured, is
+        extrapolated to all of them and a search projected to take longer is refused
+        (:class:`InputError` naming the estimate); ``None`` (``--force``) lifts the limit and
+        the memory check of the starting points.
 
     Returns
     -------
@@ -231,6 +242,11 @@ def optimize(models: ResponseModel | Sequence[ResponseModel], targets, *, n_star
     models = [models] if isinstance(models, ResponseModel) else list(models)
     if not models:
         raise InputError("no model given")
+    for what, v in (("number of starts", n_starts), ("number of solutions", n_solutions),
+                    ("family points", family_points)):
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
+            raise InputError(f"{what} must be an integer >= 1, got {v!r}")
+    check_seed(seed)
     _check_same_box(models)
     goals = _goals_from(models, targets)
     by_name = {m.response: m for m in models}
@@ -256,6 +272,18 @@ def optimize(models: ResponseModel | Sequence[ResponseModel], targets, *, n_star
         c[free] = z
         return c
 
+    # Guards before allocating: the Latin hypercube (a few n_starts × free arrays) and the
+    # model matrix of the starts; then a lower bound of the search time, from one local
+    # search timed here (each start does at least one).
+    n_terms = max(len(m.terms) + 1 for m in models)
+    check_memory(8.0 * n_starts * (4 * len(free) + n_terms + 2), f"{n_starts} optimizer starts",
+                 force=max_seconds is None, hint="use fewer --starts (or --force)")
+    if max_seconds is not None:
+        t0 = time.perf_counter()
+        g0 = by_name[goals[0].response]
+        minimize(lambda z: float(g0.predict_coded(full(z))[0]), np.zeros(len(free)),
+                 bounds=[(-1.0, 1.0)] * len(free), method="L-BFGS-B")
+        _check_time(time.perf_counter() - t0, n_starts, max_seconds, "at least ")
     rng = np.random.default_rng(seed)
     starts = _latin_hypercube(max(n_starts - 1, 1), len(free), rng)
     starts = np.vstack([np.zeros(len(free)), starts])
@@ -269,8 +297,8 @@ def optimize(models: ResponseModel | Sequence[ResponseModel], targets, *, n_star
     for g in goals:
         lo = min(minimize(lambda z: pred(g, z), s0, bounds=bounds, method="L-BFGS-B").fun for s0 in starts[:6])
         hi = -min(minimize(lambda z: -pred(g, z), s0, bounds=bounds, method="L-BFGS-B").fun for s0 in starts[:6])
-        grid = [pred(g, s0) for s0 in starts]
-        reachable[g.response] = (float(min(lo, *grid)), float(max(hi, *grid)))
+        grid = by_name[g.response].predict_coded(_embed(base, free, starts))
+        reachable[g.response] = (float(min(lo, grid.min())), float(max(hi, grid.max())))
 
     warnings: list[str] = []
     notes: list[str] = []
@@ -320,7 +348,10 @@ def optimize(models: ResponseModel | Sequence[ResponseModel], targets, *, n_star
 
     n_target = sum(g.goal == "target" for g in goals)
     found = []
-    for s0 in starts:
+    t0 = time.perf_counter()
+    for i, s0 in enumerate(starts):
+        if max_seconds is not None and i in (4, 32):   # extrapolate the measured time per start
+            _check_time((time.perf_counter() - t0) / i, len(starts), max_seconds, "about ")
         res = minimize(objective, s0, bounds=bounds, method="L-BFGS-B")
         z = np.clip(res.x, -1.0, 1.0)
         z = _polish(z, goals, pred)
@@ -362,6 +393,22 @@ def optimize(models: ResponseModel | Sequence[ResponseModel], targets, *, n_star
         notes.append(fam.note)
     return OptimizationResult(solutions=solutions, goals=goals, reachable=reachable,
                               warnings=warnings, notes=notes, family=fam)
+
+
+def _check_time(per_start: float, n_starts: int, max_seconds: float, about: str) -> None:
+    """Refuse a multi-start search projected (``per_start`` s, measured) beyond ``max_seconds``."""
+    if per_start * n_starts > max_seconds:
+        raise InputError(
+            f"{n_starts} optimizer starts would take {about}{format_seconds(per_start * n_starts)} "
+            f"({per_start * 1e3:.3g} ms each, measured), more than the limit "
+            f"{format_seconds(max_seconds)}; use fewer --starts (or --force)")
+
+
+def _embed(base: np.ndarray, free: list[int], z: np.ndarray) -> np.ndarray:
+    """Full coded points: ``base`` (the fixed factors) with the free columns set from ``z``."""
+    c = np.tile(base, (len(z), 1))
+    c[:, free] = z
+    return c
 
 
 def _latin_hypercube(n: int, k: int, rng: np.random.Generator) -> np.ndarray:
