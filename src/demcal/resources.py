@@ -20,6 +20,16 @@ from demcal.errors import InputError
 MEMORY_FRACTION = 0.5
 #: Fraction of the free disk space one output may take.
 DISK_FRACTION = 0.5
+#: Engine memory per particle, bytes: state, forces, cell and neighbour lists with contact
+#: history. Measured 0.6-0.8 kB (max RSS over the numba baseline, touching cubic lattices of
+#: 1.25e5 and 3.4e5 spheres, 6 neighbours each); a loose heap has up to twice the neighbours.
+ENGINE_BYTES_PER_PARTICLE = 2000
+#: Bytes one particle adds to one output frame: trajectory.npz (x, v, ω: 9 float64) and
+#: a VTU file (points, radius, velocity, angular velocity, id, vertex cell).
+FRAME_BYTES_PER_PARTICLE = 72 + 120
+#: Most time steps / output frames a run may ask for without ``--force``.
+MAX_STEPS = 1e9
+MAX_FRAMES = 1e5
 
 
 def format_bytes(n: float) -> str:
@@ -100,9 +110,39 @@ def check_disk(estimate: float, where: str | Path, what: str, *, force: bool = F
             f"{format_bytes(limit)} (half of the {format_bytes(free)} free at {p}){tail}")
 
 
+def check_particles(n: int, what: str, *, force: bool = False) -> None:
+    """Refuse ``n`` particles when the engine's estimated memory exceeds the limit."""
+    check_memory(float(n) * ENGINE_BYTES_PER_PARTICLE, f"{what} ({n:.3g} particles)",
+                 force=force, hint="use fewer particles (or --force)")
+
+
+def check_run_length(t_end: float, dt: float, output_every: float | None, where: str, *,
+                     force: bool | None = False) -> tuple[float, float]:
+    """Check a run's step and frame counts; returns ``(n_steps, n_frames)``.
+
+    ``output_every`` below ``dt`` (a frame every step, thousands of files) is an error even
+    with ``force``; more than :data:`MAX_STEPS` steps or :data:`MAX_FRAMES` frames is
+    refused unless ``force``; ``force=None`` means the caller has no ``--force`` to offer.
+    ``where`` prefixes the messages (file and key).
+    """
+    more = "" if force is None else " (or --force)"
+    n_steps = t_end / dt
+    check_count(n_steps, MAX_STEPS, f"{where}: t_end / dt = {t_end:g} s / {dt:.3g} s steps",
+                force=bool(force), hint=f"use a larger dt or a shorter t_end{more}")
+    if output_every is None:
+        return n_steps, 0.0
+    if output_every < dt:
+        raise InputError(f"{where}: output_every = {output_every:.3g} s is below the time step "
+                         f"{dt:.3g} s (a frame every step); give output_every >= dt")
+    n_frames = t_end / output_every + 1
+    check_count(n_frames, MAX_FRAMES, f"{where}: output frames (t_end / output_every)",
+                force=bool(force), hint=f"use a larger output_every{more}")
+    return n_steps, n_frames
+
+
 def check_count(n: float, limit: float, what: str, *, force: bool = False, hint: str = "") -> None:
     """Refuse a count ``n`` (frames, steps, runs…) above a sane ``limit``."""
     if force or n <= limit:
         return
     tail = f"; {hint}" if hint else ""
-    raise InputError(f"{what}: {n:.3g} is more than the limit {limit:.3g}{tail}")
+    raise InputError(f"{what}: {n:.3g}, more than the limit {limit:.3g}{tail}")

@@ -18,7 +18,10 @@ def calibrate(
     """Run (or resume) a calibration campaign: target AoR → screening → Box-Behnken →
     response surface → optimizer → verification runs → report."""
     from demcal.calibrate.campaign import run_campaign
+    from demcal.cli._paths import out_dir
     from demcal.errors import SimulationError
+
+    out_dir(out, "--out")
 
     try:
         res = run_campaign(campaign, out, scheduler=scheduler, progress=True)

@@ -11,6 +11,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
+from demcal.cli._paths import out_dir, out_file
 from demcal.errors import InputError
 
 doe_app = typer.Typer(help="Designed experiments: Plackett-Burman / Box-Behnken designs, "
@@ -95,6 +96,7 @@ def design(
 
     if kind not in ("pb", "bbd"):
         raise InputError(f"design type must be pb or bbd, got {kind!r}")
+    out_file(out, "--out")
     fs, spec = load_factors(factors_file)
     subset = _split_names(factors) or (spec.factors if kind == "bbd" else None)
     if subset:
@@ -180,6 +182,8 @@ def analyze(
 
     if kind not in ("screening", "rsm"):
         raise InputError(f"analysis must be screening or rsm, got {kind!r}")
+    out_file(save_model, "--save-model")
+    out_dir(plots, "--plots")
     df, fs = _load_results(results, response, factors, factors_file)
     if kind == "screening":
         res = analyze_screening(df, response, fs, alpha=alpha, method=method)
@@ -362,6 +366,7 @@ def steepest(
     from demcal.doe.model import ResponseModel
     from demcal.doe.tables import write_csv
 
+    out_file(out, "--out")
     m = ResponseModel.load(model_file)
     lin = {n: m.coded_coefficients.get(n, 0.0) for n in m.factor_names}
     moving = _split_names(factors)

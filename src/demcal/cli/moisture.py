@@ -10,6 +10,7 @@ import typer
 from rich.table import Table
 
 from demcal.cli.doe import _console, _echo_json, _float, _fmt, _parse_pairs, _split_names, _warn
+from demcal.cli._paths import out_file
 from demcal.errors import InputError
 
 moisture_app = typer.Typer(help="Angle of repose against moisture content: fit, predict, chain to parameters.",
@@ -52,6 +53,8 @@ def fit(
     """Fit linear and exponential AoR–moisture models; choose by AIC."""
     from demcal.moisture import analysis_to_json, plot_moisture_fit
 
+    out_file(save, "--save")
+    out_file(plot, "--plot")
     analysis, cm, aor = _fit_from_csv(data, moisture_col, aor_col, models, basis)
     if save is not None:
         save.write_text(json.dumps(analysis_to_json(analysis), indent=2) + "\n")

@@ -15,18 +15,29 @@ from pathlib import Path
 
 import typer
 
+from demcal.cli._paths import out_dir
 from demcal.errors import SimulationError
 
 
-def run_scene(scene_path: Path, out: Path, *, progress: bool = True) -> dict:
-    """Run the scene file ``scene_path`` into ``out`` and return the content of result.json."""
+def run_scene(scene_path: Path, out: Path, *, progress: bool = True, force: bool = False) -> dict:
+    """Run the scene file ``scene_path`` into ``out`` and return the content of result.json.
+
+    ``force`` lifts the resource guards (memory, step and frame counts, disk space).
+    """
     from demcal.config.scene import build_simulation, load_scene
     from demcal.dem.io import write_result_json
+    from demcal.resources import FRAME_BYTES_PER_PARTICLE, check_disk
 
-    scene = load_scene(scene_path)
+    out_dir(out, "--out")
+    scene = load_scene(scene_path, force=force)
+    settings = scene.simulation
+    n_frames = settings.t_end / settings.output_interval + 1
+    per_particle = FRAME_BYTES_PER_PARTICLE if settings.vtu else 72
+    check_disk(n_frames * scene.n_particles * per_particle, out,
+               f"{n_frames:.0f} frames of {scene.n_particles} particles", force=force,
+               hint="use a larger output_every (or --force)")
     sim = build_simulation(scene)
     out.mkdir(parents=True, exist_ok=True)
-    settings = scene.simulation
     run = sim.run(
         settings.t_end,
         output_every=settings.output_interval,
@@ -70,13 +81,16 @@ def register(app: typer.Typer) -> None:
         progress: bool = typer.Option(
             True, "--progress/--no-progress", help="Show a progress bar (off with --json)."
         ),
+        force: bool = typer.Option(
+            False, "--force", help="Run even beyond the memory, step, frame and disk limits."
+        ),
     ) -> None:
         """Run a DEM scene: trajectory.npz, a VTU series (vtk/) and result.json in OUT."""
         with warnings.catch_warnings():
             # The engine's advice (e.g. too few steps per contact) as one line, not a trace.
             warnings.showwarning = _one_line_warning
             try:
-                result = run_scene(scene, out, progress=progress and not as_json)
+                result = run_scene(scene, out, progress=progress and not as_json, force=force)
             except SimulationError as exc:
                 typer.echo(f"error: {exc}", err=True)
                 sys.exit(1)

@@ -27,6 +27,7 @@ from pydantic import ValidationError
 
 from demcal.config.base import StrictModel, format_validation_error, read_toml
 from demcal.errors import InputError
+from demcal.resources import check_particles, check_run_length
 
 PRESETS_NAMES = ("quick", "paper")
 
@@ -210,6 +211,9 @@ class ReposeConfig(StrictModel):
             raise ValueError(f"disc.diameter {self.disc.diameter * 1e3:g} mm is under 4 particle diameters")
         if self.funnel.outlet_height <= 2 * self.particles.radius_max:
             raise ValueError("funnel.outlet_height must exceed one particle diameter")
+        # steps and frames: a frame every step (output_every < dt) is thousands of files
+        dt = self.run.dt_rayleigh_fraction * rayleigh_step_estimate(self)
+        check_run_length(self.run.t_end, dt, self.run.output_every, "run", force=None)
         return self
 
 
@@ -293,10 +297,12 @@ def build_config(
     preset: str | None = None,
     sets: list[str] | tuple[str, ...] = (),
     source: str = "config",
+    force: bool = False,
 ) -> ReposeConfig:
     """Layer preset ← ``data`` (a file's tables) ← ``sets`` and validate.
 
-    ``preset`` (from the CLI) wins over the file's own ``preset`` key.
+    ``preset`` (from the CLI) wins over the file's own ``preset`` key. A config whose
+    particles would not fit in memory is refused unless ``force`` (:mod:`demcal.resources`).
     """
     data = dict(data or {})
     name = preset if preset is not None else data.get("preset")
@@ -309,9 +315,22 @@ def build_config(
     if name is not None:
         merged["preset"] = name
     try:
-        return ReposeConfig.model_validate(merged)
+        cfg = ReposeConfig.model_validate(merged)
     except ValidationError as exc:
         raise InputError(format_validation_error(exc, source)) from None
+    except RecursionError:
+        raise InputError(f"{source}: values nested too deeply") from None
+    check_particles(particle_count(cfg), f"{source}: particles", force=force)
+    return cfg
+
+
+def particle_count(cfg: ReposeConfig) -> int:
+    """Spheres of the test: ``particles.count``, or ``total_mass`` over the mass of a sphere
+    of the mean radius (an estimate; the packing draws the radii)."""
+    p = cfg.particles
+    if p.count is not None:
+        return int(p.count)
+    return int(math.ceil(p.total_mass / (cfg.material.density * 4 / 3 * math.pi * p.radius_mean**3)))
 
 
 def load_repose_config(
@@ -319,13 +338,15 @@ def load_repose_config(
     *,
     preset: str | None = None,
     sets: list[str] | tuple[str, ...] = (),
+    force: bool = False,
 ) -> ReposeConfig:
     """Read a repose TOML file (or none: defaults) with a preset and overrides.
 
     Relative STL paths (``funnel.stl``, ``disc.stl``) are taken relative to the file's folder.
     """
     data = read_toml(path) if path is not None else {}
-    cfg = build_config(data, preset=preset, sets=sets, source=str(path) if path else "config")
+    cfg = build_config(data, preset=preset, sets=sets, source=str(path) if path else "config",
+                       force=force)
     if path is not None:
         here = Path(path).resolve().parent
         for table in ("funnel", "disc"):

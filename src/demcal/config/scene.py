@@ -19,6 +19,7 @@ from pydantic import Field, PrivateAttr, model_validator
 
 from demcal.config.base import StrictModel, read_toml, validate
 from demcal.errors import InputError
+from demcal.resources import check_particles, check_run_length
 
 __all__ = [
     "SimulationSettings",
@@ -40,7 +41,6 @@ __all__ = [
     "required_pairs",
 ]
 
-Vec3 = tuple[float, float, float]
 PositiveFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 NonNegFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
 Finite = Annotated[float, Field(allow_inf_nan=False)]
@@ -240,18 +240,23 @@ class Scene(StrictModel):
 # --------------------------------------------------------------------------- loading
 
 
-def load_scene(path) -> Scene:
-    """Read, validate and check a scene file; every problem is a one-line :class:`InputError`."""
+def load_scene(path, *, force: bool = False) -> Scene:
+    """Read, validate and check a scene file; every problem is a one-line :class:`InputError`.
+
+    ``force`` lets through a scene that the resource guards refuse (more particles than the
+    memory holds, more than 1e9 steps or 1e5 frames; :mod:`demcal.resources`).
+    """
     p = Path(path)
-    return scene_from_dict(read_toml(p), source=str(p), base_dir=p.parent)
+    return scene_from_dict(read_toml(p), source=str(p), base_dir=p.parent, force=force)
 
 
-def scene_from_dict(data: dict, *, source: str = "<scene>", base_dir=".") -> Scene:
+def scene_from_dict(data: dict, *, source: str = "<scene>", base_dir=".",
+                    force: bool = False) -> Scene:
     """Validate and check a scene given as a dict (the parsed TOML)."""
     scene = validate(Scene, data, source)
     scene._base_dir = Path(base_dir)
     scene._source = source
-    _check_scene(scene)
+    _check_scene(scene, force=force)
     return scene
 
 
@@ -269,7 +274,7 @@ def _pair_name(pair: frozenset[str]) -> str:
     return f"{names[0]}-{names[-1]}"
 
 
-def _check_scene(scene: Scene) -> None:
+def _check_scene(scene: Scene, *, force: bool = False) -> None:
     src = scene.source
     names = [m.name for m in scene.materials]
     for name in names:
@@ -331,18 +336,21 @@ def _check_scene(scene: Scene) -> None:
 
     # Time step against the Rayleigh step of the smallest particle of each material.
     sim = scene.simulation
-    if sim.dt is not None:
-        t_r, label = _rayleigh_step(scene)
-        if sim.dt > t_r:
-            raise InputError(
-                f"{src}: simulation.dt = {sim.dt:.3g} s is above the Rayleigh time step "
-                f"{t_r:.3g} s ({label}); use a smaller dt or dt_rayleigh_fraction"
-            )
+    t_r, label = _rayleigh_step(scene)
+    if sim.dt is not None and sim.dt > t_r:
+        raise InputError(
+            f"{src}: simulation.dt = {sim.dt:.3g} s is above the Rayleigh time step "
+            f"{t_r:.3g} s ({label}); use a smaller dt or dt_rayleigh_fraction"
+        )
     if sim.output_every is not None and sim.output_every > sim.t_end:
         raise InputError(
             f"{src}: simulation.output_every = {sim.output_every:g} s is longer than t_end = "
             f"{sim.t_end:g} s"
         )
+    # Resource guards: before anything is allocated (a 1000³ lattice is 1e9 spheres).
+    dt = sim.dt if sim.dt is not None else sim.fraction * t_r
+    check_run_length(sim.t_end, dt, sim.output_every, f"{src}: simulation", force=force)
+    check_particles(scene.n_particles, f"{src}: the scene", force=force)
 
 
 def _rayleigh_step(scene: Scene) -> tuple[float, str]:
