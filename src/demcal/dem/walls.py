@@ -345,15 +345,21 @@ class MeshWall(Wall):
         import trimesh
 
         p = Path(path)
+        if p.is_dir():
+            raise InputError(f"{p}: is a directory, not an STL file")
         if not p.is_file():
             raise InputError(f"{p}: no such STL file")
         scale = _positive(scale, "mesh scale")
+        _check_stl_layout(p)
         try:
             mesh = trimesh.load(p, file_type="stl", force="mesh", process=False)
         except Exception as exc:  # trimesh raises many types on bad input
-            raise InputError(f"{p}: not a readable STL file ({type(exc).__name__})") from None
+            detail = (str(exc).splitlines() or [type(exc).__name__])[0][:120]
+            raise InputError(f"{p}: not an STL mesh ({detail})") from None
         if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
             raise InputError(f"{p}: the STL file holds no triangles")
+        if not np.isfinite(mesh.vertices).all():
+            raise InputError(f"{p}: the STL mesh has non-finite vertex coordinates")
         return cls(np.asarray(mesh.vertices) * scale, np.asarray(mesh.faces), material, name=str(p))
 
     def elements(self):
@@ -366,6 +372,26 @@ class MeshWall(Wall):
     def bounds(self):
         tri = self.vertices[self.faces]
         return np.concatenate([tri.min(axis=1), tri.max(axis=1)], axis=1)
+
+
+def _check_stl_layout(p: Path) -> None:
+    """Refuse a file that is neither a binary STL (an 80-byte header, a uint32 triangle count
+    ``n`` and ``n`` 50-byte records: 84 + 50 n bytes) nor an ASCII one (``solid`` … ``facet``
+    … ``vertex``), before trimesh guesses at it."""
+    size = p.stat().st_size
+    with p.open("rb") as fh:
+        head = fh.read(84)
+    if size >= 84 and size == 84 + 50 * int.from_bytes(head[80:84], "little"):
+        return
+    text = head.lstrip().lower()
+    if text.startswith(b"solid"):
+        return
+    if size >= 84:
+        n = int.from_bytes(head[80:84], "little")
+        why = f"a binary STL with {n} triangles has {84 + 50 * n} bytes, this file {size}"
+    else:
+        why = f"{size} bytes, shorter than a binary STL header"
+    raise InputError(f"{p}: not an STL mesh (not ASCII 'solid ...', and {why})")
 
 
 # --------------------------------------------------------------------------- packing
