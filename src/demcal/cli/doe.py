@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 from typing import List, Optional
@@ -37,21 +36,11 @@ def _p(v) -> str:
     return "<0.0001" if v < 1e-4 else f"{v:.4f}"
 
 
-def _jsonable(o):
-    """Plain JSON values: numpy scalars to Python, NaN and infinities to null."""
-    if isinstance(o, dict):
-        return {str(k): _jsonable(v) for k, v in o.items()}
-    if isinstance(o, (list, tuple)):
-        return [_jsonable(v) for v in o]
-    if hasattr(o, "tolist") and not isinstance(o, (str, bytes)):
-        return _jsonable(o.tolist())
-    if isinstance(o, float) and not math.isfinite(o):
-        return None
-    return o
-
-
 def _echo_json(obj) -> None:
-    typer.echo(json.dumps(_jsonable(obj), indent=2, allow_nan=False, default=str))
+    """Print ``obj`` as strict JSON (NaN/inf as null; :mod:`demcal.jsonio`)."""
+    from demcal.jsonio import dumps
+
+    typer.echo(dumps(obj))
 
 
 def _console() -> Console:

@@ -51,13 +51,14 @@ def fit(
     as_json: bool = typer.Option(False, "--json", help="Print the fits as JSON."),
 ) -> None:
     """Fit linear and exponential AoR–moisture models; choose by AIC."""
+    from demcal.jsonio import write_json
     from demcal.moisture import analysis_to_json, plot_moisture_fit
 
     out_file(save, "--save")
     out_file(plot, "--plot")
     analysis, cm, aor = _fit_from_csv(data, moisture_col, aor_col, models, basis)
     if save is not None:
-        save.write_text(json.dumps(analysis_to_json(analysis), indent=2) + "\n")
+        write_json(save, analysis_to_json(analysis))
     if plot is not None:
         plot_moisture_fit(analysis, cm, aor, plot)
     if as_json:
@@ -85,11 +86,11 @@ def predict(
     as_json: bool = typer.Option(False, "--json", help="Print the prediction as JSON."),
 ) -> None:
     """Predict the AoR at a moisture content; with --rsm, the DEM parameters that give it."""
+    from demcal.config.base import check_readable_file
     from demcal.moisture import analysis_from_json, predict_aor
 
     if source.suffix.lower() == ".json":
-        if not source.is_file():
-            raise InputError(f"{source}: no such file")
+        check_readable_file(source, "fit JSON file")
         try:
             d = json.loads(source.read_text())
         except (json.JSONDecodeError, UnicodeDecodeError):

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import typer
@@ -25,7 +24,9 @@ def repose(
     cfg = load_repose_config(config, preset=preset, sets=set_, force=force)
     res = run_repose(cfg, out, progress=not json_out)
     if json_out:
-        typer.echo(json.dumps(result_summary(res), indent=2))
+        from demcal.jsonio import dumps
+
+        typer.echo(dumps(result_summary(res)))
         return
     from rich.console import Console
     from rich.table import Table

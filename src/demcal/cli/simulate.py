@@ -17,6 +17,7 @@ import typer
 
 from demcal.cli._paths import out_dir
 from demcal.errors import SimulationError
+from demcal.jsonio import dumps
 
 
 def run_scene(scene_path: Path, out: Path, *, progress: bool = True, force: bool = False) -> dict:
@@ -95,7 +96,7 @@ def register(app: typer.Typer) -> None:
                 typer.echo(f"error: {exc}", err=True)
                 sys.exit(1)
         if as_json:
-            typer.echo(json.dumps(result, indent=2))
+            typer.echo(dumps(result))
             return
         from rich.console import Console
         from rich.table import Table

@@ -15,7 +15,6 @@
 from __future__ import annotations
 
 import json
-import math
 import os
 import shutil
 import tempfile
@@ -26,6 +25,7 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 
 from demcal.errors import InputError
+from demcal.jsonio import dumps, temp_beside, write_json
 
 __all__ = ["TrajectoryWriter", "save_checkpoint", "load_checkpoint", "write_result_json"]
 
@@ -33,60 +33,13 @@ _META_KEY = "__meta_json__"
 _FIELDS = ("x", "v", "omega")
 
 
-def _atomic_target(path: Path):
-    """A temporary file next to ``path`` (same file system, so ``os.replace`` is atomic)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    return Path(tmp)
-
-
-def _json_default(obj):
-    if isinstance(obj, np.integer):
-        return int(obj)
-    if isinstance(obj, np.floating):
-        return _finite_or_none(float(obj))
-    if isinstance(obj, np.bool_):
-        return bool(obj)
-    if isinstance(obj, np.ndarray):
-        return _clean(obj.tolist())
-    if isinstance(obj, Path):
-        return str(obj)
-    raise TypeError(f"{type(obj).__name__} is not JSON serialisable")
-
-
-def _finite_or_none(x: float):
-    return x if math.isfinite(x) else None
-
-
-def _clean(obj):
-    """Replace non-finite floats by None (strict JSON has no NaN/inf) recursively."""
-    if isinstance(obj, float):
-        return _finite_or_none(obj)
-    if isinstance(obj, dict):
-        return {str(k): _clean(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_clean(v) for v in obj]
-    return obj
-
-
-def _dumps(obj) -> str:
-    return json.dumps(_clean(obj), default=_json_default, indent=2, allow_nan=False)
-
-
 def write_result_json(path, result: dict) -> None:
     """Write ``result`` as strict JSON (NaN/inf become null), atomically.
 
-    Numpy scalars and arrays are converted to plain numbers and lists.
+    Numpy scalars and arrays are converted to plain numbers and lists
+    (:func:`demcal.jsonio.write_json`).
     """
-    path = Path(path)
-    text = _dumps(result) + "\n"
-    tmp = _atomic_target(path)
-    try:
-        tmp.write_text(text, encoding="utf-8")
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
+    write_json(path, result)
 
 
 def save_checkpoint(path, arrays: dict[str, np.ndarray], meta: dict) -> None:
@@ -102,8 +55,8 @@ def save_checkpoint(path, arrays: dict[str, np.ndarray], meta: dict) -> None:
     for k, v in payload.items():
         if v.dtype == object:
             raise InputError(f"checkpoint array {k!r} has dtype object; use numeric arrays")
-    payload[_META_KEY] = np.frombuffer(_dumps(meta).encode("utf-8"), dtype=np.uint8)
-    tmp = _atomic_target(path)
+    payload[_META_KEY] = np.frombuffer(dumps(meta).encode("utf-8"), dtype=np.uint8)
+    tmp = temp_beside(path)
     try:
         with tmp.open("wb") as fh:
             np.savez(fh, **payload)
@@ -226,7 +179,7 @@ class TrajectoryWriter:
             )
         lines += ["  </Collection>", "</VTKFile>", ""]
         path = self.vtk_dir / "particles.pvd"
-        tmp = _atomic_target(path)
+        tmp = temp_beside(path)
         try:
             tmp.write_text("\n".join(lines), encoding="utf-8")
             os.replace(tmp, path)
@@ -251,7 +204,7 @@ class TrajectoryWriter:
                     data[k] = np.memmap(f, dtype=np.float64, mode="r", shape=shape)
                 else:
                     data[k] = np.empty(shape)
-            tmp = _atomic_target(path)
+            tmp = temp_beside(path)
             try:
                 with tmp.open("wb") as fh:
                     np.savez(fh, t=t, radius=self.radius, **data)

@@ -21,6 +21,7 @@ from demcal.doe.factors import DUMMY_PREFIX, META_COLUMNS, Factor, check_factors
 from demcal.doe.model import (INTERCEPT, Exponents, ResponseModel, model_matrix,
                               parse_term, quadratic_terms, term_kind, term_name)
 from demcal.errors import InputError
+from demcal.jsonio import to_jsonable
 
 CURVATURE = "Ct Pt"
 
@@ -111,17 +112,6 @@ def _check_estimable(X: np.ndarray, names: Sequence[str], what: str) -> None:
         raise InputError(f"the design cannot estimate the {what} (rank {rank} < {p} terms)")
 
 
-def _nan_to_none(v):
-    if v is None:
-        return None
-    v = float(v)
-    return None if math.isnan(v) or math.isinf(v) else v
-
-
-def _clean(d: dict) -> dict:
-    return {k: _nan_to_none(v) for k, v in d.items()}
-
-
 def _adjusted_ss(X: np.ndarray, y: np.ndarray, cols: Sequence[int], rss_full: float) -> float:
     keep = [j for j in range(X.shape[1]) if j not in set(cols)]
     beta, *_ = np.linalg.lstsq(X[:, keep], y, rcond=None)
@@ -176,21 +166,21 @@ class ScreeningResult:
     def to_dict(self) -> dict:
         return {
             "response": self.response,
-            "effects": _clean(self.effects),
-            "coefficients": _clean(self.coefficients),
-            "std_errors": _clean(self.std_errors),
-            "t_values": _clean(self.t_values),
-            "p_values": _clean(self.p_values),
-            "contributions_percent": _clean(self.contributions),
+            "effects": to_jsonable(self.effects),
+            "coefficients": to_jsonable(self.coefficients),
+            "std_errors": to_jsonable(self.std_errors),
+            "t_values": to_jsonable(self.t_values),
+            "p_values": to_jsonable(self.p_values),
+            "contributions_percent": to_jsonable(self.contributions),
             "ranking": self.ranking,
             "significant": self.significant,
             "alpha": self.alpha,
             "method": self.method,
-            "df_error": _nan_to_none(self.df_error),
-            "critical_t": _nan_to_none(self.critical_t),
-            "pse": _nan_to_none(self.pse),
-            "curvature_p": _nan_to_none(self.curvature_p),
-            "r_squared": _nan_to_none(self.r_squared),
+            "df_error": to_jsonable(self.df_error),
+            "critical_t": to_jsonable(self.critical_t),
+            "pse": to_jsonable(self.pse),
+            "curvature_p": to_jsonable(self.curvature_p),
+            "r_squared": to_jsonable(self.r_squared),
             "n_runs": self.n_runs,
             "notes": self.notes,
         }
@@ -341,7 +331,7 @@ class ResponseSurfaceResult:
         return self.model.coefficients
 
     def to_dict(self) -> dict:
-        anova = [{k: (_nan_to_none(v) if k not in ("source", "kind") else v) for k, v in row.items()}
+        anova = [{k: (to_jsonable(v) if k not in ("source", "kind") else v) for k, v in row.items()}
                  for row in self.anova.to_dict(orient="records")]
         for row in anova:
             if row["df"] is not None:
@@ -350,16 +340,16 @@ class ResponseSurfaceResult:
             "response": self.model.response,
             "factors": [f.to_dict() for f in self.model.factors],
             "terms": self.model.terms,
-            "coefficients": _clean(self.model.coefficients),
-            "coded_coefficients": _clean(self.model.coded_coefficients),
-            "coded_table": [{k: (_nan_to_none(v) if k != "term" else v) for k, v in row.items()}
+            "coefficients": to_jsonable(self.model.coefficients),
+            "coded_coefficients": to_jsonable(self.model.coded_coefficients),
+            "coded_table": [{k: (to_jsonable(v) if k != "term" else v) for k, v in row.items()}
                             for row in self.coded_table.to_dict(orient="records")],
-            "r_squared": _nan_to_none(self.r_squared),
-            "adj_r_squared": _nan_to_none(self.adj_r_squared),
-            "pred_r_squared": _nan_to_none(self.pred_r_squared),
-            "cv_percent": _nan_to_none(self.cv_percent),
-            "s": _nan_to_none(self.s),
-            "lack_of_fit_p": _nan_to_none(self.lack_of_fit_p),
+            "r_squared": to_jsonable(self.r_squared),
+            "adj_r_squared": to_jsonable(self.adj_r_squared),
+            "pred_r_squared": to_jsonable(self.pred_r_squared),
+            "cv_percent": to_jsonable(self.cv_percent),
+            "s": to_jsonable(self.s),
+            "lack_of_fit_p": to_jsonable(self.lack_of_fit_p),
             "lack_of_fit_note": self.lack_of_fit_note,
             "anova": anova,
             "removed_terms": self.removed_terms,

@@ -19,7 +19,9 @@ import numpy as np
 import pandas as pd
 
 from demcal.doe.factors import Factor, factors_from_dicts
+from demcal.config.base import check_readable_file
 from demcal.errors import InputError
+from demcal.jsonio import write_json
 
 INTERCEPT = "Intercept"
 MODEL_KIND = "demcal.response_model"
@@ -215,7 +217,7 @@ class ResponseModel:
 
     def save(self, path: str | Path) -> None:
         """Write the model as JSON (terms, coefficients, factor box)."""
-        Path(path).write_text(json.dumps(self.to_dict(), indent=2, default=_json_default) + "\n")
+        write_json(path, self.to_dict())
 
     @classmethod
     def from_dict(cls, d: Mapping, source: str = "model") -> "ResponseModel":
@@ -235,18 +237,9 @@ class ResponseModel:
     def load(cls, path: str | Path) -> "ResponseModel":
         """Read a model written by :meth:`save`."""
         p = Path(path)
-        if not p.is_file():
-            raise InputError(f"{p}: no such file")
+        check_readable_file(p, "model JSON file")
         try:
             d = json.loads(p.read_text())
         except (json.JSONDecodeError, UnicodeDecodeError):
             raise InputError(f"{p}: not a JSON file") from None
         return cls.from_dict(d, str(p))
-
-
-def _json_default(o):
-    if isinstance(o, (np.floating, np.integer)):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    raise TypeError(type(o))
