@@ -98,10 +98,11 @@ def _vec3(value, what: str) -> np.ndarray:
 
 def _unit(value, what: str) -> np.ndarray:
     arr = _vec3(value, what)
-    norm = float(np.linalg.norm(arr))
-    if norm == 0.0:
+    big = float(np.abs(arr).max())
+    if big == 0.0:
         raise InputError(f"{what} must not be the zero vector")
-    return arr / norm
+    arr = arr / big   # so that the norm of a huge (finite) vector does not overflow
+    return arr / float(np.linalg.norm(arr))
 
 
 def _positive(value, what: str, *, allow_zero: bool = False) -> float:

@@ -45,7 +45,17 @@ def _numeric_column(df: pd.DataFrame, col: str) -> np.ndarray:
         raise InputError(f"column {col!r}: empty cell(s) in data row(s) {rows}")
     if not np.isfinite(v).all():
         raise InputError(f"column {col!r}: infinite value")
+    big = np.abs(v) > MAX_MAGNITUDE
+    if big.any():   # sums of squares would overflow to inf: every statistic would be NaN
+        i = int(np.flatnonzero(big)[0])
+        raise InputError(f"column {col!r}: value {v[i]:.3g} in data row {i + 1} is too large "
+                         f"to analyse (|x| > {MAX_MAGNITUDE:.0e})")
     return v
+
+
+#: Largest magnitude a data cell may have: its square, summed over thousands of rows, must
+#: stay finite in float64 (max ≈ 1.8e308).
+MAX_MAGNITUDE = 1e150
 
 
 def infer_factor_names(df: pd.DataFrame, response: str) -> list[str]:
