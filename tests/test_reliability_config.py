@@ -91,3 +91,11 @@ def test_directory_and_missing_file(tmp_path):
     assert "is a directory" in _msg(load_toml, tmp_path, Table)
     assert "no such file" in _msg(load_toml, tmp_path / "nope.toml", Table)
     assert "is a directory" in _msg(load_repose_config, tmp_path)
+
+
+def test_negative_seeds():
+    assert "particles.seed" in _msg(build_config, sets=["particles.seed=-1"])
+    d = _scene()
+    d["lattices"] = [{"material": "m", "radius": 1e-3, "origin": [0, 0, 1], "counts": [1, 1, 1],
+                      "seed": -1}]
+    assert "lattices.0.seed" in _msg(scene_from_dict, d)

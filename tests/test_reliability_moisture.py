@@ -57,3 +57,18 @@ def test_fit_refuses_repeated_column(tmp_path):
 
 def test_fit_directory(tmp_path):
     assert "is a directory" in user_error("moisture", "fit", tmp_path)
+
+
+@pytest.mark.parametrize("value, text", [(45, "percent"), (-1, "not a fraction in [0, 1]")])
+def test_campaign_moisture_target(value, text):
+    """A campaign's [target.moisture] goes through the same check (predict_aor)."""
+    from demcal.calibrate.campaign import measured_target
+    from demcal.config.base import validate
+    from demcal.config.campaign import CampaignConfig
+
+    cfg = validate(CampaignConfig, {
+        "target": {"moisture": {"data": str(CSV), "moisture": value}},
+        "factors": [{"name": "f", "key": "particle_particle.static_friction", "low": 0.2,
+                     "high": 0.8}]}, "c.toml")
+    with pytest.raises(InputError, match=text):
+        measured_target(cfg, EX)

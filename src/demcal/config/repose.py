@@ -102,7 +102,7 @@ class ParticlesConfig(StrictModel):
     truncation_sd: float = Field(default=3.0, gt=0)
     count: int | None = None
     total_mass: float | None = None
-    seed: int = 0
+    seed: int = Field(default=0, ge=0)   # numpy's generators take non-negative seeds
     fill: Literal["factory", "packed"] = "factory"
     feed_rate: float = Field(default=5000.0, gt=0)     # particles per second
     feed_interval: float = Field(default=0.01, gt=0)   # s between batches

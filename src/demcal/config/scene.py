@@ -131,7 +131,7 @@ class LatticeSpec(StrictModel):
     ]
     spacing: PositiveFloat | None = None
     velocity: FiniteVec3 = (0.0, 0.0, 0.0)
-    seed: int = 0
+    seed: Annotated[int, Field(ge=0)] = 0
 
     @model_validator(mode="after")
     def _check(self) -> "LatticeSpec":
