@@ -59,7 +59,7 @@ def test_fit_directory(tmp_path):
     assert "is a directory" in user_error("moisture", "fit", tmp_path)
 
 
-@pytest.mark.parametrize("value, text", [(45, "percent"), (-1, "not a fraction in [0, 1]")])
+@pytest.mark.parametrize("value, text", [(45, "percent"), (-1, r"not a fraction in \[0, 1\]")])
 def test_campaign_moisture_target(value, text):
     """A campaign's [target.moisture] goes through the same check (predict_aor)."""
     from demcal.calibrate.campaign import measured_target
