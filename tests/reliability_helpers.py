@@ -18,7 +18,7 @@ def invoke(*args) -> tuple[int, str]:
     exc = res.exception
     if isinstance(exc, InputError):
         return 2, f"error: {exc}"
-    if isinstance(exc, (FileNotFoundError, IsADirectoryError, PermissionError)):
+    if isinstance(exc, (FileNotFoundError, IsADirectoryError, NotADirectoryError, PermissionError)):
         return 2, f"error: {exc.strerror or exc}: {exc.filename}"
     if exc is not None and not isinstance(exc, SystemExit):
         raise exc

@@ -54,6 +54,9 @@ def main() -> None:
     except InputError as exc:
         typer.echo(f"error: {exc}", err=True)
         sys.exit(2)
-    except (FileNotFoundError, IsADirectoryError, PermissionError) as exc:
+    except (FileNotFoundError, IsADirectoryError, NotADirectoryError, PermissionError) as exc:
         typer.echo(f"error: {exc.strerror or exc}: {exc.filename}", err=True)
+        sys.exit(2)
+    except MemoryError:   # a last resort: the resource guards should have refused it before
+        typer.echo("error: out of memory: the request is too large for this machine", err=True)
         sys.exit(2)
