@@ -99,3 +99,19 @@ def test_negative_seeds():
     d["lattices"] = [{"material": "m", "radius": 1e-3, "origin": [0, 0, 1], "counts": [1, 1, 1],
                       "seed": -1}]
     assert "lattices.0.seed" in _msg(scene_from_dict, d)
+
+
+def test_end_to_end_exit_2_one_line(tmp_path):
+    """The real entry point: stderr is one `error:` line, exit 2, nothing written."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    quick = Path(__file__).resolve().parents[1] / "examples/repose_quick.toml"
+    res = subprocess.run([sys.executable, "-m", "demcal", "repose", str(quick), "--out",
+                          str(tmp_path / "o"), "--set", "material.density=inf"],
+                         capture_output=True, text=True, timeout=60)
+    assert res.returncode == 2
+    assert res.stderr.count("\n") == 1 and res.stderr.startswith("error: ")
+    assert "material.density: must be finite (got inf)" in res.stderr
+    assert not (tmp_path / "o").exists()
