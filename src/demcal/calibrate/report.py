@@ -11,7 +11,6 @@ by the pipeline.
 from __future__ import annotations
 
 import html
-import json
 import math
 from pathlib import Path
 
@@ -20,6 +19,7 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from demcal.calibrate.store import RunStore
+from demcal.jsonio import write_json
 
 RESPONSE = "aor_deg"
 
@@ -200,5 +200,5 @@ code {{ font-size: 12px; }}
 """
     path = out / "report.html"
     path.write_text(page)
-    (out / "figures.json").write_text(json.dumps([f for f, _ in figs]) + "\n")
+    write_json(out / "figures.json", [f for f, _ in figs], indent=None)
     return path

@@ -16,12 +16,13 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
 import sqlite3
 import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable
+
+from demcal.jsonio import dumps, to_jsonable
 
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS runs (
@@ -42,21 +43,13 @@ CREATE TABLE IF NOT EXISTS runs (
 """
 
 
-def _clean_json(obj: Any) -> Any:
-    """JSON-ready copy: NaN/inf become null, tuples lists (so keys are canonical)."""
-    if isinstance(obj, dict):
-        return {str(k): _clean_json(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_clean_json(v) for v in obj]
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if hasattr(obj, "item") and callable(obj.item):   # numpy scalars
-        return _clean_json(obj.item())
-    return obj
+# One JSON cleaner for all of demcal (demcal.jsonio); the old name stays for the callers in
+# calibrate/campaign.py and cli/calibrate.py until they import to_jsonable themselves.
+_clean_json = to_jsonable
 
 
 def canonical_json(obj: Any) -> str:
-    return json.dumps(_clean_json(obj), sort_keys=True, separators=(",", ":"))
+    return dumps(obj, sort_keys=True, compact=True)
 
 
 #: the packages whose code decides a run's result (engine, scene, estimator, repose config)

@@ -48,9 +48,11 @@ def _run_demo(as_json: bool) -> None:
     reps = [r["measured_deg"] for r in rows if r["photo"].startswith("replicate_")]
     mean, sd = summarize(reps)
     if as_json:
-        typer.echo(json.dumps({"photos": rows, "replicates": {"mean_deg": mean, "sd_deg": sd,
-                                                              "n": len(reps)},
-                               "folder": str(folder)}, indent=2))
+        from demcal.jsonio import dumps
+
+        typer.echo(dumps({"photos": rows, "replicates": {"mean_deg": mean, "sd_deg": sd,
+                                                         "n": len(reps)},
+                          "folder": str(folder)}))
     else:
         from rich import box
 
