@@ -27,6 +27,7 @@ import numpy as np
 
 from demcal.config.repose import ReposeConfig
 from demcal.dem.io import write_result_json
+from demcal.jsonio import to_jsonable
 from demcal.errors import InputError
 from demcal.scenes.packing import Frustum, pack_in_funnel, radii_for_mass, truncated_normal_radii
 
@@ -604,26 +605,6 @@ def plot_heap_side(centres: np.ndarray, radii: np.ndarray, measurement: HeapMeas
 
 # ---------------------------------------------------------------------------- running
 
-def _finite_or_none(x):
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    return x
-
-
-def _jsonable(obj):
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, (np.floating,)):
-        return _finite_or_none(float(obj))
-    if isinstance(obj, (np.integer,)):
-        return int(obj)
-    if isinstance(obj, float):
-        return _finite_or_none(obj)
-    return obj
-
-
 def run_repose(config: ReposeConfig, out_dir, progress: bool = False) -> ReposeResult:
     """Run the AoR test of ``config`` and measure it; write everything to ``out_dir``.
 
@@ -744,4 +725,4 @@ def result_summary(res: ReposeResult) -> dict:
     """The figures of a run as a flat JSON-ready dict (what ``demcal repose --json`` prints)."""
     d = asdict(res)
     d["aor"] = res.aor_dict()
-    return _jsonable(d)
+    return to_jsonable(d)
