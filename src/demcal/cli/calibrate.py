@@ -19,9 +19,11 @@ def calibrate(
     response surface → optimizer → verification runs → report."""
     from demcal.calibrate.bond import bond_number_lines
     from demcal.calibrate.campaign import run_campaign
+    from demcal.cli._paths import out_dir
     from demcal.config.campaign import load_campaign
     from demcal.errors import SimulationError
 
+    out_dir(out, "--out")
     for line in bond_number_lines(*load_campaign(campaign)):   # stderr: --json keeps stdout clean
         typer.echo(line, err=True)
     try:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 from typing import List, Optional
@@ -11,6 +10,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
+from demcal.cli._paths import out_dir, out_file
 from demcal.errors import InputError
 
 doe_app = typer.Typer(help="Designed experiments: Plackett-Burman / Box-Behnken designs, "
@@ -36,21 +36,11 @@ def _p(v) -> str:
     return "<0.0001" if v < 1e-4 else f"{v:.4f}"
 
 
-def _jsonable(o):
-    """Plain JSON values: numpy scalars to Python, NaN and infinities to null."""
-    if isinstance(o, dict):
-        return {str(k): _jsonable(v) for k, v in o.items()}
-    if isinstance(o, (list, tuple)):
-        return [_jsonable(v) for v in o]
-    if hasattr(o, "tolist") and not isinstance(o, (str, bytes)):
-        return _jsonable(o.tolist())
-    if isinstance(o, float) and not math.isfinite(o):
-        return None
-    return o
-
-
 def _echo_json(obj) -> None:
-    typer.echo(json.dumps(_jsonable(obj), indent=2, allow_nan=False, default=str))
+    """Print ``obj`` as strict JSON (NaN/inf as null; :mod:`demcal.jsonio`)."""
+    from demcal.jsonio import dumps
+
+    typer.echo(dumps(obj))
 
 
 def _console() -> Console:
@@ -86,6 +76,7 @@ def design(
     seed: Optional[int] = typer.Option(None, "--seed", help="Seed for run order and packing seeds."),
     factors: Optional[str] = typer.Option(None, "--factors", help="Comma-separated subset of factors (e.g. the significant ones for bbd)."),
     as_json: bool = typer.Option(False, "--json", help="Print a JSON summary."),
+    force: bool = typer.Option(False, "--force", help="Build a table larger than half the available memory anyway."),
 ) -> None:
     """Write a Plackett-Burman or Box-Behnken design table (actual units, packing seeds)."""
     from demcal.doe.designs import box_behnken, plackett_burman
@@ -94,6 +85,7 @@ def design(
 
     if kind not in ("pb", "bbd"):
         raise InputError(f"design type must be pb or bbd, got {kind!r}")
+    out_file(out, "--out")
     fs, spec = load_factors(factors_file)
     subset = _split_names(factors) or (spec.factors if kind == "bbd" else None)
     if subset:
@@ -108,12 +100,12 @@ def design(
     if kind == "pb":
         cp = center_points if center_points is not None else spec.pb_center_points
         df = plackett_burman(fs, runs if runs is not None else spec.pb_runs, center_points=cp,
-                             replicates=reps, randomize=rnd, seed=sd)
+                             replicates=reps, randomize=rnd, seed=sd, force=force)
     else:
         if runs is not None:
             raise InputError("--runs applies to pb designs only")
         cp = center_points if center_points is not None else spec.center_points
-        df = box_behnken(fs, cp, replicates=reps, randomize=rnd, seed=sd)
+        df = box_behnken(fs, cp, replicates=reps, randomize=rnd, seed=sd, force=force)
     write_csv(df, out)
     summary = {"design": kind, "out": str(out), "n_runs": int(len(df)),
                "factors": [f.name for f in fs],
@@ -179,6 +171,8 @@ def analyze(
 
     if kind not in ("screening", "rsm"):
         raise InputError(f"analysis must be screening or rsm, got {kind!r}")
+    out_file(save_model, "--save-model")
+    out_dir(plots, "--plots")
     df, fs = _load_results(results, response, factors, factors_file)
     if kind == "screening":
         res = analyze_screening(df, response, fs, alpha=alpha, method=method)
@@ -276,12 +270,13 @@ def optimize_cmd(
     starts: int = typer.Option(24, "--starts", help="Multi-start points."),
     sweep: Optional[str] = typer.Option(None, "--sweep", help="Factor stepped along in the family of solutions."),
     family: bool = typer.Option(True, "--family/--no-family", help="Report a one-parameter family when one target leaves factors free."),
-    seed: int = typer.Option(0, "--seed", help="Seed of the starting points."),
+    seed: int = typer.Option(0, "--seed", help="Seed of the starting points (>= 0)."),
     as_json: bool = typer.Option(False, "--json", help="Print the solutions as JSON."),
+    force: bool = typer.Option(False, "--force", help="Lift the time and memory limits of the search."),
 ) -> None:
     """Find factor settings that give the target response(s) (Derringer–Suich desirability)."""
     from demcal.doe.model import ResponseModel
-    from demcal.doe.optimize import Goal, optimize
+    from demcal.doe.optimize import MAX_SECONDS, Goal, optimize
 
     ms = [ResponseModel.load(p) for p in models]
     names = [m.response for m in ms]
@@ -308,7 +303,8 @@ def optimize_cmd(
         raise InputError("one goal per response")
     fixed = {k: _float(v, f"--fix {k}") for k, v in _parse_pairs(fix, "--fix").items()}
     res = optimize(ms, goals, n_starts=starts, n_solutions=solutions, seed=seed, fixed=fixed,
-                   family=None if family else False, sweep=sweep)
+                   family=None if family else False, sweep=sweep,
+                   max_seconds=None if force else MAX_SECONDS)
     for w in res.warnings:
         _warn(w)
     out = res.to_dict()
@@ -359,6 +355,7 @@ def steepest(
     from demcal.doe.model import ResponseModel
     from demcal.doe.tables import write_csv
 
+    out_file(out, "--out")
     m = ResponseModel.load(model_file)
     lin = {n: m.coded_coefficients.get(n, 0.0) for n in m.factor_names}
     moving = _split_names(factors)
