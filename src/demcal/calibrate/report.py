@@ -80,8 +80,7 @@ def runs_table(store_path: Path) -> pd.DataFrame:
     for r in recs:
         res = r.result or {}
         rows.append({"key": r.key[:16], "stage": r.stage, "status": r.status, **r.parameters,
-                     "angle_deg": (res.get("aor") or {}).get("angle_deg"),
-                     "height_diameter_deg": res.get("height_diameter_deg"),
+                     **(res.get("responses") or {}),
                      "stopped_because": res.get("stopped_because"),
                      "wall_time_s": r.wall_time_s, "attempts": r.attempts, "error": r.error})
     return pd.DataFrame(rows)
@@ -102,9 +101,17 @@ def write_report(res) -> Path:
     src = {"given": "given in the campaign file", "photos": f"mean of {len(t.get('photos', []))} photos",
            "moisture": f"predicted at moisture {t.get('moisture')} ({t.get('model')} fit)"}[t["source"]]
     sections.append(f"<h2>Target</h2><p>AoR {tgt}, {html.escape(src)}. Response: "
-                    f"<code>{html.escape(cfg.response)}</code> of the simulated heap.</p>")
+                    f"<code>{html.escape(res.response)}</code> of the <code>{html.escape(cfg.scene)}</code> "
+                    f"scene; strategy <code>{html.escape(cfg.strategy)}</code>.</p>")
     if t["source"] == "photos":
         sections.append(_table_html(pd.DataFrame(t["photos"])))
+    if len(res.targets) > 1:
+        sections.append(_table_html(pd.DataFrame([{k: x.get(k) for k in ("name", "response", "angle_deg",
+                                                                         "tolerance_deg", "source")}
+                                                  | {"set": " ".join(x.get("set", []))}
+                                                  for x in res.targets])))
+    if res.bayes is not None:
+        sections.append(bayes_section(res, figs))
 
     if res.screening is not None:
         write_csv(res.screening.table, out / "screening_design.csv")
@@ -172,6 +179,19 @@ def write_report(res) -> Path:
             sections.append("<details><summary>verification runs</summary>"
                             + _table_html(res.verification) + "</details>")
 
+    if res.refused:
+        pd.DataFrame(res.refused).to_csv(out / "refused_runs.csv", index=False)
+        items = []
+        for r in res.refused:
+            img = (f'<br><img src="{html.escape(r["image"])}" width="360">' if r.get("image") else "")
+            vals = ", ".join(f"{n} = {r[n]:.4g}" for n in (f.name for f in res.factors) if n in r)
+            items.append(f"<li><b>{html.escape(r['stage'])}</b>, run <code>{html.escape(str(r['run_key']))}</code> "
+                         f"({html.escape(vals)}): {html.escape(str(r['reason']))}{img}</li>")
+        sections.append(f"<h2>Runs without a response ({len(res.refused)})</h2><p>Left out of the "
+                        "analysis, with the reason (a refused fit, no heap, a failed run) and the "
+                        "side view of the heap where the run drew one; also in "
+                        "<code>refused_runs.csv</code>.</p><ul>" + "".join(items) + "</ul>")
+
     runs = runs_table(out / "runs.sqlite")
     runs.to_csv(out / "runs.csv", index=False)
     b = res.runs
@@ -198,7 +218,105 @@ code {{ font-size: 12px; }}
 {html.escape(str(res.calibration.get('code_version', '')))}.</small></p>
 </body></html>
 """
+    from demcal.dem.io import write_result_json
+
     path = out / "report.html"
-    path.write_text(page)
-    (out / "figures.json").write_text(json.dumps([f for f, _ in figs]) + "\n")
+    tmp = path.with_name(".report.html.tmp")
+    tmp.write_text(page)
+    tmp.replace(path)
+    write_result_json(out / "figures.json", [f for f, _ in figs])
     return path
+
+
+def posterior_plot(o, path: Path) -> Path:
+    """1-D and 2-D marginals of the posterior set (corner plot), with the runs and the best point."""
+    names = o.factor_names
+    d = len(names)
+    post = np.array([[s[n] for n in names] for s in o.posterior]) if o.posterior else np.empty((0, d))
+    runs = np.array([[p.values[n] for n in names] for p in o.points])
+    size = 2.3 * d + 0.8
+    fig = Figure(figsize=(size, size), layout="constrained")
+    best = o.best["factors"] if o.best else None
+    for i in range(d):
+        for j in range(d):
+            if j > i:
+                continue
+            ax = fig.add_subplot(d, d, i * d + j + 1)
+            if i == j:
+                if len(post):
+                    ax.hist(post[:, i], bins=20, range=(o.lows[i], o.highs[i]), color="tab:blue", alpha=0.7)
+                if best:
+                    ax.axvline(best[names[i]], color="tab:red", lw=1.5)
+                ax.set_xlim(o.lows[i], o.highs[i])
+                ax.set_yticks([])
+            else:
+                if len(post):
+                    ax.plot(post[:, j], post[:, i], ".", ms=2, color="tab:blue", alpha=0.4,
+                            label="posterior set")
+                ax.plot(runs[:, j], runs[:, i], "k+", ms=6, label="runs")
+                if best:
+                    ax.plot(best[names[j]], best[names[i]], "*", color="tab:red", ms=12, label="best")
+                ax.set_xlim(o.lows[j], o.highs[j])
+                ax.set_ylim(o.lows[i], o.highs[i])
+                if i == 1 and j == 0:
+                    ax.legend(fontsize=7, loc="best")
+            if i == d - 1:
+                ax.set_xlabel(names[j])
+            if j == 0 and i != j:
+                ax.set_ylabel(names[i])
+    fig.suptitle(f"Posterior set: {len(post)} samples consistent with the target(s)")
+    fig.savefig(path, dpi=100)
+    return path
+
+
+def convergence_plot(o, path: Path) -> Path:
+    """Each run's misfit D = max |response − target| / tolerance, in run order."""
+    fig = Figure(figsize=(6, 3.5), layout="constrained")
+    ax = fig.add_subplot()
+    colors = {"initial": "tab:gray", "acquisition": "tab:blue", "verification": "tab:red"}
+    for kind, c in colors.items():
+        pts = [(p.index + 1, p.misfit(o.targets)) for p in o.points if p.kind == kind]
+        if pts:
+            ax.plot(*zip(*pts), "o", color=c, label=kind)
+    ax.axhline(1.0, color="k", ls="--", lw=1, label="tolerance")
+    ax.set_yscale("log")
+    ax.set_xlabel("point (run order)")
+    ax.set_ylabel("misfit |AoR − target| / tolerance")
+    ax.legend(fontsize=8)
+    fig.savefig(path, dpi=110)
+    return path
+
+
+def bayes_section(res, figs: list) -> str:
+    """The Bayesian strategy's part of the report (and its figures and CSV)."""
+    o = res.bayes
+    out = res.out_dir
+    rows = []
+    for p in o.points:
+        rows.append({"point": p.index, "round": p.round, "kind": p.kind,
+                     "verifies": p.verifies if p.verifies is not None else "", **p.values,
+                     **{f"{t['name']} ({t['response']})": v for t, v in zip(o.targets, p.responses)},
+                     "misfit": p.misfit(o.targets), "seed": p.seed})
+    table = pd.DataFrame(rows)
+    table.to_csv(out / "bayes_runs.csv", index=False)
+    pd.DataFrame(o.posterior).to_csv(out / "posterior.csv", index=False)
+    posterior_plot(o, out / "posterior.png")
+    convergence_plot(o, out / "convergence.png")
+    figs += [("posterior.png", "Posterior set"), ("convergence.png", "Misfit per run")]
+    b = o.best
+    if b:
+        best = ("; ".join(f"{k} = {v:.4g}" for k, v in b["factors"].items()) + " → "
+                + "; ".join(f"{k}: {b['response'][k]:.2f}° (error {b['error'][k]:+.2f}°)" for k in b["response"]))
+    else:
+        best = "none (no run gave a response)"
+    return (f"<h2>Sequential Bayesian design ({o.runs_used} runs)</h2>"
+            f"<p>Stopped: {html.escape(o.stop_reason)}. Best ({'verified' if o.verified else 'not verified'}): "
+            f"{html.escape(best)}.</p>"
+            f"<p>Surrogate(s): <code>{html.escape('; '.join(o.gp_kernels))}</code>.</p>"
+            f"<p>The posterior set: {len(o.posterior)} factor combinations drawn from the box with "
+            f"the surrogate's probability that their response is within tolerance of every target "
+            f"({100 * o.posterior_fraction:.1f} % of the box accepted; <code>posterior.csv</code>). "
+            "With one AoR and several factors it is a band, not a point: every combination in it "
+            "reproduces the target as well as the runs can tell.</p>"
+            '<p><img src="posterior.png"> <img src="convergence.png"></p>'
+            + "<details><summary>all runs</summary>" + _table_html(table) + "</details>")

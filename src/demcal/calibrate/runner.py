@@ -25,12 +25,13 @@ from demcal.calibrate.store import RunStore, run_key
 
 @dataclass
 class RunSpec:
-    """One run of a batch: its resolved repose config (``model_dump()``) and labels."""
+    """One run of a batch: its scene, its resolved config (JSON-ready) and labels."""
 
     config: dict
     parameters: dict                 # factor values and seed (for tables)
     stage: str = ""
     label: str = ""
+    scene: str = "repose"            # demcal.scenes.base registry name
 
 
 @dataclass
@@ -47,30 +48,47 @@ class BatchOutcome:
     timings: list[float | None] = field(default_factory=list)
 
 
-def _worker_init() -> None:
-    """Spawned worker: one numba thread (must happen before numba is imported)."""
+WATCHDOG_PERIOD_S = 0.5
+
+
+def _worker_init(parent_pid: int | None = None) -> None:
+    """Spawned worker: one numba thread (must happen before numba is imported), and die with
+    the campaign process whatever kills it (SIGKILL included): Linux's parent-death signal,
+    and a watchdog thread that exits when the parent pid changes (any platform)."""
     os.environ["NUMBA_NUM_THREADS"] = "1"
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     os.environ.setdefault("MKL_NUM_THREADS", "1")
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    if parent_pid is None:
+        return
+    import signal
+    import threading
+
+    from demcal.scenes.command import set_parent_death_signal
+
+    set_parent_death_signal(signal.SIGKILL)
+    if os.getppid() != parent_pid:   # the parent died before the signal was armed
+        os._exit(1)
+
+    def watch() -> None:
+        while True:
+            time.sleep(WATCHDOG_PERIOD_S)
+            if os.getppid() != parent_pid:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="demcal-parent-watchdog", daemon=True).start()
 
 
-def run_one(config: dict, out_dir: str) -> dict:
-    """Run one AoR test (in a worker) and return its JSON-ready summary.
+def run_one(scene: str, config: dict, out_dir: str) -> dict:
+    """Run one run of ``scene`` (in a worker) and return its JSON-ready summary.
 
-    Also usable on a Dask worker: the numba thread count is set to 1 per call.
+    Also usable on a Dask worker (the repose scene sets its numba thread count per call).
     """
-    import numba
+    from demcal.scenes.base import get_scene
 
-    numba.set_num_threads(1)
-    from demcal.config.repose import ReposeConfig
-    from demcal.scenes.repose import result_summary, run_repose
-
-    cfg = ReposeConfig.model_validate(config)
     t0 = time.perf_counter()
-    res = run_repose(cfg, out_dir, progress=False)
-    summary = result_summary(res)
-    summary["wall_time_s"] = time.perf_counter() - t0
+    summary = get_scene(scene).run(config, out_dir)
+    summary.setdefault("wall_time_s", time.perf_counter() - t0)
     return summary
 
 
@@ -84,13 +102,16 @@ def _default_workers() -> int:
 def run_batch(specs: Sequence[RunSpec], store: RunStore, runs_dir: str | Path, *,
               code_version: str, workers: int | None = None, scheduler: str | None = None,
               progress: bool = True, description: str = "DEM runs",
-              console=None, connect_timeout: float = 10.0, on_result: Callable[[int, dict | None, str | None], None] | None = None
-              ) -> BatchOutcome:
+              console=None, connect_timeout: float = 10.0,
+              on_result: Callable[[int, dict | None, str | None], None] | None = None,
+              executor: "Executor | None" = None) -> BatchOutcome:
     """Run every spec not already done in ``store``; return all results in spec order.
 
     ``runs_dir/<key[:16]>/`` holds each run's files. ``workers`` defaults to the number of
     cores (local) and is ignored with a ``scheduler`` address (the cluster decides; give it
     one thread per worker, ``dask worker ADDRESS --nthreads 1``, for one run per core).
+    ``executor`` (from :func:`open_executor`) reuses one pool or cluster connection over
+    several batches; without one, the batch opens and closes its own.
     Identical specs in one batch run once.
     """
     runs_dir = Path(runs_dir)
@@ -150,11 +171,12 @@ def run_batch(specs: Sequence[RunSpec], store: RunStore, runs_dir: str | Path, *
             store.mark_running(k, parameters=spec.parameters, config=spec.config,
                                code_version=code_version, stage=spec.stage,
                                out_dir=str(runs_dir / k[:16]))
-        submit = _dask_submitter(scheduler, connect_timeout) if scheduler else None
-        if submit is None:
-            _run_local(todo, specs, runs_dir, workers or _default_workers(), record, bar, task)
+        if executor is not None:
+            executor.run(todo, specs, runs_dir, record, bar, task)
         else:
-            _run_dask(submit, todo, specs, runs_dir, record, bar, task)
+            with open_executor(workers=workers, scheduler=scheduler,
+                               connect_timeout=connect_timeout) as ex:
+                ex.run(todo, specs, runs_dir, record, bar, task)
     outcome.wall_time_s = time.perf_counter() - t0
     return outcome
 
@@ -166,11 +188,10 @@ def _short_error(exc: BaseException) -> str:
 
 def _advance(bar, task, summary: dict | None, n: int) -> None:
     if summary is not None:
-        a = (summary.get("aor") or {}).get("angle_deg")
-        hd = summary.get("height_diameter_deg")
-        ga = f"{a:.1f}°" if isinstance(a, (int, float)) else "no fit"
-        hds = f"{hd:.1f}°" if isinstance(hd, (int, float)) else "n/a"
-        info = f"last: Gaussian {ga}, H/D {hds}"
+        shown = []
+        for name, v in list((summary.get("responses") or {}).items())[:3]:
+            shown.append(f"{name} {v:.1f}°" if isinstance(v, (int, float)) else f"{name} n/a")
+        info = "last: " + (", ".join(shown) or "done")
     else:
         info = "last run failed"
     bar.update(task, advance=n, info=info)
@@ -191,63 +212,172 @@ def _finish(fut, k: str, n: int, record, bar, task) -> None:
     _advance(bar, task, summary, n)
 
 
-def _run_local(todo, specs, runs_dir, workers, record, bar, task) -> None:
-    import multiprocessing as mp
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-    from concurrent.futures.process import BrokenProcessPool
+class Executor:
+    """Where the runs go: local worker processes or a Dask cluster (:func:`open_executor`)."""
 
-    from demcal.errors import SimulationError
+    def run(self, todo, specs, runs_dir, record, bar, task) -> None:  # pragma: no cover - abstract
+        raise NotImplementedError
 
-    ctx = mp.get_context("spawn")
-    pool = ProcessPoolExecutor(max_workers=min(workers, len(todo)), mp_context=ctx,
-                               initializer=_worker_init)
-    try:
-        futures = {pool.submit(run_one, specs[idx[0]].config, str(runs_dir / k[:16])): k
-                   for k, idx in todo.items()}
-        pending = set(futures)
-        while pending:
-            done, pending = wait(pending, return_when=FIRST_COMPLETED)
-            for fut in done:
-                k = futures[fut]
-                try:
-                    _finish(fut, k, len(todo[k]), record, bar, task)
-                except BrokenProcessPool:
-                    raise SimulationError("a worker process died (killed or out of memory); "
-                                          "rerun the campaign to resume") from None
-    except BaseException:
-        procs = list((getattr(pool, "_processes", None) or {}).values())
-        for p in procs:   # stop the runs in flight now (they are lost, nothing else is)
-            p.terminate()
+    def close(self) -> None:
+        pass
+
+    def __enter__(self) -> "Executor":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+class LocalExecutor(Executor):
+    """A spawn-context process pool, started on first use and kept for later batches.
+
+    Its workers die with this process (:func:`_worker_init`); Ctrl-C or any error stops the
+    runs in flight (they are lost, nothing else is) and the pool with them.
+    """
+
+    def __init__(self, workers: int | None = None):
+        self.workers = workers or _default_workers()
+        self._pool = None
+
+    def _ensure(self):
+        if self._pool is None:
+            import multiprocessing as mp
+            from concurrent.futures import ProcessPoolExecutor
+
+            self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=mp.get_context("spawn"),
+                                             initializer=_worker_init, initargs=(os.getpid(),))
+        return self._pool
+
+    def run(self, todo, specs, runs_dir, record, bar, task) -> None:
+        from concurrent.futures import FIRST_COMPLETED, wait
+        from concurrent.futures.process import BrokenProcessPool
+
+        from demcal.errors import SimulationError
+
+        pool = self._ensure()
+        try:
+            futures = {pool.submit(run_one, specs[idx[0]].scene, specs[idx[0]].config,
+                                   str(runs_dir / k[:16])): k for k, idx in todo.items()}
+            pending = set(futures)
+            while pending:
+                done, pending = wait(pending, return_when=FIRST_COMPLETED)
+                for fut in done:
+                    k = futures[fut]
+                    try:
+                        _finish(fut, k, len(todo[k]), record, bar, task)
+                    except BrokenProcessPool:
+                        raise SimulationError("a worker process died (killed or out of memory); "
+                                              "rerun the campaign to resume") from None
+        except BaseException:
+            self._stop()
+            raise
+
+    def _stop(self) -> None:
+        pool, self._pool = self._pool, None
+        if pool is None:
+            return
+        for p in list((getattr(pool, "_processes", None) or {}).values()):
+            p.terminate()   # the runs in flight now
         pool.shutdown(wait=False, cancel_futures=True)
-        raise
-    pool.shutdown(wait=True)
+
+    def close(self) -> None:
+        pool, self._pool = self._pool, None
+        if pool is not None:
+            pool.shutdown(wait=True)
 
 
-def _dask_submitter(address: str, timeout: float = 10.0):
+class DaskExecutor(Executor):
+    """Runs submitted to a Dask scheduler; results come back to this process."""
+
+    def __init__(self, client):
+        self.client = client
+
+    def run(self, todo, specs, runs_dir, record, bar, task) -> None:
+        from distributed import as_completed
+
+        futures = {}
+        for k, idx in todo.items():
+            fut = self.client.submit(run_one, specs[idx[0]].scene, specs[idx[0]].config,
+                                     str(Path(runs_dir).resolve() / k[:16]),
+                                     key=f"demcal-run-{k}", pure=False)
+            futures[fut] = k
+        for fut in as_completed(list(futures)):
+            k = futures[fut]
+            _finish(fut, k, len(todo[k]), record, bar, task)
+
+    def close(self) -> None:
+        self.client.close()
+
+
+def open_executor(*, workers: int | None = None, scheduler: str | None = None,
+                  connect_timeout: float = 10.0) -> Executor:
+    """Local processes, or (``scheduler`` given) a connection to that Dask scheduler.
+
+    An address that does not answer, or answers but is not a Dask scheduler, is an
+    :class:`~demcal.errors.InputError` within ``connect_timeout``.
+    """
+    if scheduler:
+        return DaskExecutor(_dask_client(scheduler, connect_timeout))
+    return LocalExecutor(workers)
+
+
+def probe_dask_scheduler(address: str, timeout: float = 10.0) -> None:
+    """Check that ``address`` is a Dask scheduler before Dask's client reads from it.
+
+    A Dask server sends its handshake first: an 8-byte frame length, then a small msgpack
+    message naming ``pickle-protocol``. Anything else (silence, an HTTP banner, an SSH
+    greeting) would make the client allocate a "frame" of whatever length the first bytes
+    spell, so it is refused here, within ``timeout`` seconds. Only ``tcp://`` (or bare
+    ``host:port``) addresses are probed.
+    """
+    import socket
+    import struct
+
+    from demcal.errors import InputError
+
+    where = address.split("://", 1)[1] if "://" in address else address
+    if "://" in address and not address.startswith("tcp://"):
+        return
+    host, sep, port = where.rpartition(":")
+    if not sep or not port.isdigit():
+        raise InputError(f"--scheduler {address}: expected tcp://HOST:PORT")
+    host = host.strip("[]") or "127.0.0.1"
+    deadline = time.monotonic() + timeout
+    try:
+        with socket.create_connection((host, int(port)), timeout=timeout) as sock:
+            def read(n: int) -> bytes:
+                buf = b""
+                while len(buf) < n:
+                    sock.settimeout(max(deadline - time.monotonic(), 0.01))
+                    chunk = sock.recv(n - len(buf))
+                    if not chunk:
+                        break
+                    buf += chunk
+                return buf
+
+            head = read(8)
+            size = struct.unpack("<Q", head)[0] if len(head) == 8 else None
+            body = read(size) if size is not None and 0 < size < (1 << 20) else b""
+    except socket.timeout:
+        raise InputError(f"--scheduler {address}: not a Dask scheduler (no handshake within "
+                         f"{timeout:g} s)") from None
+    except OSError as exc:
+        raise InputError(f"cannot reach the Dask scheduler at {address}: "
+                         f"{exc.strerror or type(exc).__name__}") from None
+    if b"pickle-protocol" not in body:
+        raise InputError(f"--scheduler {address}: not a Dask scheduler (it answered with "
+                         f"something else: {head[:8]!r})")
+
+
+def _dask_client(address: str, timeout: float = 10.0):
     try:
         from distributed import Client
     except ImportError as exc:  # pragma: no cover - dask is a dependency
         raise RuntimeError("dask.distributed is not installed") from exc
     from demcal.errors import InputError
 
+    probe_dask_scheduler(address, timeout)
     try:
-        client = Client(address, timeout=f"{timeout}s")
+        return Client(address, timeout=f"{timeout}s")
     except (OSError, TimeoutError, ValueError) as exc:
         raise InputError(f"cannot reach the Dask scheduler at {address}: {_short_error(exc)}") from None
-    return client
-
-
-def _run_dask(client, todo, specs, runs_dir, record, bar, task) -> None:
-    from distributed import as_completed
-
-    try:
-        futures = {}
-        for k, idx in todo.items():
-            fut = client.submit(run_one, specs[idx[0]].config, str(Path(runs_dir).resolve() / k[:16]),
-                                key=f"demcal-run-{k}", pure=False)
-            futures[fut] = k
-        for fut in as_completed(list(futures)):
-            k = futures[fut]
-            _finish(fut, k, len(todo[k]), record, bar, task)
-    finally:
-        client.close()

@@ -49,17 +49,27 @@ class MoistureTarget(StrictModel):
     """AoR–moisture data; the target is the fitted AoR at ``moisture``."""
 
     data: str                           # CSV (docs/moisture.md)
-    moisture: float
+    moisture: float = Field(ge=0)       # as in the data: fraction (or percent, if the data is)
     model: Literal["linear", "exponential", "exponential_offset"] | None = None  # None: lowest AIC
     basis: Literal["wet", "dry"] = "wet"
 
 
 class Target(StrictModel):
-    """Exactly one of ``angle_deg``, ``[target.photos]``, ``[target.moisture]``."""
+    """Exactly one of ``angle_deg``, ``[target.photos]``, ``[target.moisture]``.
 
+    In ``[[targets]]`` (several targets, Bayesian strategy) each target may also name its
+    ``response`` (default: the campaign's), its ``tolerance_deg`` (default
+    ``bayes.tolerance_deg``) and ``set``: scene overrides of the condition it was measured at
+    (its runs are separate runs of the scene with those overrides laid over the base).
+    """
+
+    name: str | None = None
     angle_deg: float | None = Field(default=None, gt=0, lt=90)
     photos: PhotoTarget | None = None
     moisture: MoistureTarget | None = None
+    response: str | None = None
+    tolerance_deg: float | None = Field(default=None, gt=0)
+    set: list[str] = Field(default_factory=list)
 
     @model_validator(mode="after")
     def _one(self) -> "Target":
@@ -70,10 +80,10 @@ class Target(StrictModel):
 
 
 class FactorEntry(StrictModel):
-    """A DEM parameter varied by the designs (actual SI units)."""
+    """A parameter varied by the designs (actual SI units)."""
 
     name: str
-    key: str                            # repose-config key, e.g. "particle_particle.static_friction"
+    key: str                            # the scene's parameter key, e.g. "particle_particle.static_friction"
     low: float
     high: float
     unit: str = "-"
@@ -107,24 +117,68 @@ class VerificationStage(StrictModel):
     seed: int = 3
 
 
+class BayesSettings(StrictModel):
+    """The sequential Bayesian strategy (``strategy = "bayes"``; demcal.calibrate.bayes)."""
+
+    budget: int = Field(default=30, ge=2, le=10000)  # most runs, verification included
+    initial: int | None = Field(default=None, ge=2, le=10000)  # starting design; None: factors + 2
+    batch: int | None = Field(default=None, ge=1, le=1024)     # points per round; None: the workers
+    tolerance_deg: float = Field(default=0.5, gt=0)  # stop when a verified run is this close
+    seed: int = Field(default=0, ge=0)
+    posterior_samples: int = Field(default=500, ge=10, le=100000)  # kept in calibration.json
+
+
+class CommandSettings(StrictModel):
+    """The external-command scene (``scene = "command"``; demcal.scenes.command).
+
+    ``argv`` is run once per run with ``{params}`` (the run's ``params.json``), ``{out}``
+    (its folder), ``{seed}`` and ``{python}`` (this Python) substituted; its working folder is
+    the campaign file's. It writes ``result.json`` (``{"responses": {"angle_deg": 38.2}}``)
+    or particle positions (``particles.npz`` with ``x`` and ``radius``, a ``.vtu`` file, or a
+    LAMMPS / LIGGGHTS dump ``dump*``) that demcal measures with its own estimator.
+    """
+
+    argv: list[str] = Field(min_length=1)
+    parameters: list[str] = Field(min_length=1)    # the keys the command reads: the factor keys
+    fixed: dict[str, float | int | str | bool] = Field(default_factory=dict)  # passed unchanged
+    responses: list[str] = Field(default_factory=lambda: ["angle_deg", "height_diameter_deg",
+                                                          "line_fit_deg"], min_length=1)
+    timeout_s: float = Field(default=3600.0, gt=0, le=30 * 86400)
+    # measuring particle files (m): the disc's plane and diameter, the side view's pixel
+    base_z: float = 0.0
+    disc_diameter: float | None = Field(default=None, gt=0)
+    pixel_mm: float = Field(default=0.5, gt=0)
+    length_scale: float = Field(default=1.0, gt=0)   # file length unit in m (1e-3: mm)
+
+
 class CampaignConfig(StrictModel):
     """A whole calibration campaign (see docs/calibrate.md for every key)."""
 
     name: str = "campaign"
-    workers: int | None = Field(default=None, ge=1)   # None: one per core
+    scene: str = "repose"
+    strategy: Literal["study", "bayes"] = "study"
+    workers: int | None = Field(default=None, ge=1, le=4096)   # None: one per core
     alpha: float = Field(default=0.05, gt=0, lt=1)
-    response: Literal["angle_deg", "height_diameter_deg"] = "angle_deg"
+    response: str | None = None          # one of the scene's responses; None: its default
     # a run whose disc keeps fewer than this fraction of the spheres formed no heap (the rest
     # rolled off): its response is missing, not the angle of a few stacked spheres
     min_heap_fraction: float = Field(default=0.2, ge=0, lt=1)
     stages: list[Literal["screening", "response_surface", "verification"]] = Field(
         default_factory=lambda: list(STAGES))
     base: BaseRepose = Field(default_factory=BaseRepose)
-    target: Target
+    command: CommandSettings | None = None
+    target: Target | None = None
+    targets: list[Target] | None = None
     factors: list[FactorEntry] = Field(min_length=1)
     screening: ScreeningStage = Field(default_factory=ScreeningStage)
     response_surface: ResponseSurfaceStage = Field(default_factory=ResponseSurfaceStage)
     verification: VerificationStage = Field(default_factory=VerificationStage)
+    bayes: BayesSettings = Field(default_factory=BayesSettings)
+
+    @property
+    def all_targets(self) -> list[Target]:
+        """``[target]`` or ``[[targets]]``, as a list."""
+        return [self.target] if self.target is not None else list(self.targets or [])
 
     @model_validator(mode="after")
     def _consistent(self) -> "CampaignConfig":
@@ -136,6 +190,15 @@ class CampaignConfig(StrictModel):
         dupk = sorted({k for k in keys if keys.count(k) > 1})
         if dupk:
             raise ValueError(f"factor keys repeated: {', '.join(dupk)}")
+        if (self.target is None) == (self.targets is None):
+            raise ValueError("give exactly one of [target] and [[targets]]")
+        if self.targets is not None and not self.targets:
+            raise ValueError("targets: give at least one target")
+        if self.strategy == "study":
+            if len(self.all_targets) != 1:
+                raise ValueError('the study strategy takes one target; several need strategy = "bayes"')
+            if not self.stages:
+                raise ValueError("stages: give at least one stage (screening, response_surface, verification)")
         if len(set(self.stages)) != len(self.stages):
             raise ValueError("stages repeated")
         rs = self.response_surface
@@ -147,25 +210,95 @@ class CampaignConfig(StrictModel):
                 raise ValueError(f"response_surface.factors: unknown factor {unknown[0]!r}")
             if not 3 <= len(rs.factors) <= 7:
                 raise ValueError("response_surface.factors: Box-Behnken needs 3 to 7 factors")
-        if "screening" not in self.stages and rs.factors is None and "response_surface" in self.stages:
-            raise ValueError("without the screening stage, give response_surface.factors")
-        if "verification" in self.stages and "response_surface" not in self.stages:
-            raise ValueError("the verification stage needs the response_surface stage")
+        if self.strategy == "study":
+            if "screening" not in self.stages and rs.factors is None and "response_surface" in self.stages:
+                raise ValueError("without the screening stage, give response_surface.factors")
+            if "verification" in self.stages and "response_surface" not in self.stages:
+                raise ValueError("the verification stage needs the response_surface stage")
+        if self.scene == "command" and self.command is None:
+            raise ValueError('scene = "command" needs a [command] table (argv, parameters)')
         return self
+
+
+def target_labels(cfg: CampaignConfig) -> list[str]:
+    """Each target's name: its own, else ``target`` (one target) or ``target_<i>``."""
+    ts = cfg.all_targets
+    labels = [t.name or ("target" if len(ts) == 1 else f"target_{i + 1}") for i, t in enumerate(ts)]
+    if len(set(labels)) != len(labels):
+        raise InputError("targets: names repeated")
+    return labels
+
+
+def target_response(cfg: CampaignConfig, t: Target) -> str:
+    """The response a target is compared with: its own, else the campaign's, else the scene's."""
+    from demcal.scenes.base import get_scene
+
+    return t.response or cfg.response or get_scene(cfg.scene).default_response
 
 
 def load_campaign(path: str | Path) -> tuple[CampaignConfig, Path]:
     """Read and check a campaign file; returns the config and the file's folder.
 
-    Beyond the schema, the base repose config is built once with every factor at its
-    centre, so a bad override, an unknown factor key or a value the repose model refuses
-    is reported now, not after hours of runs.
+    Beyond the schema: the scene exists, every response named is one the scene gives, every
+    factor key is one of the scene's physical parameters, and the scene checks its settings
+    with every factor at both ends of its range (for ``repose``: the base config is built, so
+    a bad override or a value the repose model refuses is reported now, not after hours of
+    runs).
     """
+    from demcal.scenes.base import get_scene
+
     p = Path(path)
     cfg = validate(CampaignConfig, read_toml(p), str(p))
     here = p.resolve().parent
-    base_repose(cfg, here)   # checks the base config and the factor keys
+    scene = get_scene(cfg.scene)
+    settings = scene_settings(cfg)
+    responses = scene_responses(cfg)
+    target_labels(cfg)
+    for r in [cfg.response] + [t.response for t in cfg.all_targets]:
+        if r is not None and r not in responses:
+            raise InputError(f"response {r!r}: the {cfg.scene} scene gives {', '.join(responses)}")
+    allowed = scene.parameter_keys(settings)
+    for f in cfg.factors:
+        if f.key not in allowed:
+            raise InputError(f"factor {f.name}: key {f.key!r} is not a physical parameter of the "
+                             f"{cfg.scene} scene (factors may set: {_key_hint(allowed)})")
+    scene.check(settings, here, cfg.factors)
+    for t in cfg.all_targets:
+        for item in t.set:
+            parse_set(item)
+    if any(t.set for t in cfg.all_targets):
+        mids = {f.key: _centre(f) for f in cfg.factors}
+        for t in cfg.all_targets:
+            scene.run_config(settings, here, mids, 0, t.set)
     return cfg, here
+
+
+def _centre(f: FactorEntry) -> float:
+    return f.center if f.center is not None else 0.5 * (f.low + f.high)
+
+
+def _key_hint(keys) -> str:
+    keys = sorted(keys)
+    return ", ".join(keys[:8]) + (f", ... ({len(keys)} keys)" if len(keys) > 8 else "")
+
+
+def scene_settings(cfg: CampaignConfig):
+    """The scene's settings table of the campaign (``[base]`` or ``[command]``)."""
+    from demcal.scenes.base import get_scene
+
+    scene = get_scene(cfg.scene)
+    settings = getattr(cfg, scene.table, None)
+    if settings is None:
+        raise InputError(f"scene {cfg.scene!r} needs a [{scene.table}] table")
+    return settings
+
+
+def scene_responses(cfg: CampaignConfig) -> tuple[str, ...]:
+    """The named responses the campaign's scene gives."""
+    from demcal.scenes.base import get_scene
+
+    scene = get_scene(cfg.scene)
+    return tuple(getattr(scene, "responses_of", lambda s: scene.responses)(scene_settings(cfg)))
 
 
 def resolve_path(here: Path, name: str) -> Path:
@@ -173,32 +306,30 @@ def resolve_path(here: Path, name: str) -> Path:
     return q if q.is_absolute() else here / q
 
 
-def base_data(cfg: CampaignConfig, here: Path) -> tuple[dict, str | None]:
+def base_data(base: BaseRepose, here: Path) -> tuple[dict, str | None]:
     """The base repose tables (file ← sets) and the preset name."""
     data: dict = {}
-    if cfg.base.config is not None:
-        data = read_toml(resolve_path(here, cfg.base.config))
+    if base.config is not None:
+        data = read_toml(resolve_path(here, base.config))
         for table in ("funnel", "disc"):
             stl = data.get(table, {}).get("stl") if isinstance(data.get(table), dict) else None
             if stl and not Path(stl).is_absolute():
-                data[table]["stl"] = str(resolve_path(resolve_path(here, cfg.base.config).parent, stl))
-    for item in cfg.base.set:
+                data[table]["stl"] = str(resolve_path(resolve_path(here, base.config).parent, stl))
+    for item in base.set:
         parse_set(item)   # a malformed item is a one-line error
-    data = apply_sets(data, cfg.base.set)
-    preset = cfg.base.preset if cfg.base.preset is not None else data.get("preset")
+    data = apply_sets(data, base.set)
+    preset = base.preset if base.preset is not None else data.get("preset")
     return data, preset
 
 
-def repose_for(cfg: CampaignConfig, here: Path, values: dict[str, float], seed: int) -> ReposeConfig:
-    """The full resolved repose config of one run: base ← factor values (by key) ← seed."""
-    data, preset = base_data(cfg, here)
-    by_name = {f.name: f for f in cfg.factors}
-    sets = []
-    for name, v in values.items():
-        sets.append(f"{by_name[name].key}={float(v)!r}")
-    sets.append(f"particles.seed={int(seed)}")
-    data = apply_sets(data, sets)
-    if not cfg.base.keep_trajectories:
+def repose_for(base: BaseRepose, here: Path, values: dict[str, float], seed: int,
+               sets: list[str] | tuple[str, ...] = ()) -> ReposeConfig:
+    """The full resolved repose config of one run: base ← ``sets`` (a target's condition)
+    ← factor values (by repose-config key) ← ``particles.seed``."""
+    data, preset = base_data(base, here)
+    data = apply_sets(data, list(sets) + [f"{k}={float(v)!r}" for k, v in values.items()]
+                      + [f"particles.seed={int(seed)}"])
+    if not base.keep_trajectories:
         data.setdefault("run", {})
         data["run"]["output_every"] = None
     # build_config validates; a None output_every is allowed by the model
@@ -213,25 +344,35 @@ def repose_for(cfg: CampaignConfig, here: Path, values: dict[str, float], seed: 
     return rc
 
 
-def base_repose(cfg: CampaignConfig, here: Path) -> ReposeConfig:
-    """The base config with every factor at its centre (also checks the factor keys)."""
-    data, _ = base_data(cfg, here)
+# the physical parameters of the repose scene a factor may set (not seeds, counts, presets,
+# geometry or run control: those are the experiment, not the material)
+REPOSE_PARAMETER_TABLES = {
+    "material": ("density", "shear_modulus", "poisson"),
+    "steel": ("density", "shear_modulus", "poisson"),
+    "particle_particle": ("restitution", "static_friction", "rolling_friction", "surface_energy"),
+    "particle_steel": ("restitution", "static_friction", "rolling_friction", "surface_energy"),
+    "particles": ("radius_mean", "radius_sd"),
+}
+
+
+def repose_parameter_keys() -> frozenset[str]:
+    """``table.key`` of every repose-config value that is a physical parameter."""
     probe = ReposeConfig().model_dump()
-    for f in cfg.factors:
-        node = probe
-        parts = f.key.split(".")
-        for part in parts[:-1]:
-            if not isinstance(node, dict) or part not in node:
-                raise InputError(f"factor {f.name}: key {f.key!r} is not a repose-config key")
-            node = node[part]
-        if not isinstance(node, dict) or parts[-1] not in node:
-            raise InputError(f"factor {f.name}: key {f.key!r} is not a repose-config key")
-    mids = {f.name: (f.center if f.center is not None else 0.5 * (f.low + f.high)) for f in cfg.factors}
-    rc = repose_for(cfg, here, mids, seed=0)
-    for f in cfg.factors:   # both ends of each range must be valid repose values too
+    keys = set()
+    for table, names in REPOSE_PARAMETER_TABLES.items():
+        keys |= {f"{table}.{n}" for n in names if n in probe.get(table, {})}
+    return frozenset(keys)
+
+
+def check_repose_base(base: BaseRepose, here: Path, factors) -> ReposeConfig:
+    """The base config with every factor at its centre; both ends of each range must give a
+    valid repose config too (a negative friction, for one, is refused)."""
+    mids = {f.key: _centre(f) for f in factors}
+    rc = repose_for(base, here, mids, seed=0)
+    for f in factors:
         for v in (f.low, f.high):
             try:
-                repose_for(cfg, here, {**mids, f.name: v}, seed=0)
+                repose_for(base, here, {**mids, f.key: v}, seed=0)
             except InputError as exc:
                 raise InputError(f"factor {f.name} = {v:g}: {exc}") from None
     return rc

@@ -1,0 +1,391 @@
+"""The sequential Bayesian strategy (``strategy = "bayes"``; docs/calibrate.md).
+
+1. A Latin-hypercube start (:mod:`scipy.stats.qmc`) of ``bayes.initial`` points in the
+   factor box.
+2. Per target, a Gaussian-process surrogate of the response with a noise term
+   (scikit-learn :class:`~sklearn.gaussian_process.GaussianProcessRegressor`, kernel
+   C·Matérn(ν = 5/2, one length scale per factor) + white noise; inputs scaled to [0, 1]).
+3. Each round proposes ``batch`` points (default one per worker). The acquisition is aimed
+   at the target: the expected improvement of the misfit
+
+       D(x) = max_j |f_j(x) − t_j| / tol_j
+
+   (f_j: the latent response of target j, t_j its angle, tol_j its tolerance), estimated by
+   Monte Carlo over the GP posteriors, EI(x) = E[max(0, D* − D(x))] with D* the smallest
+   predicted misfit of the points run so far (Jones et al. 1998, J. Global Optim. 13:455,
+   applied to |f − t| instead of f). A batch is filled by the "kriging believer" heuristic
+   (Ginsbourger et al. 2010): the GP is told its own prediction at each chosen point.
+4. A run within every tolerance (D ≤ 1) is *verified*: the next round reruns its factors
+   with a fresh seed. The campaign stops when a verification run is within tolerance too,
+   or when ``budget`` runs (verification included) are spent.
+5. The posterior set: factor combinations x of the box whose latent responses are within
+   tolerance of every target, weighted by the GP's probability of that,
+
+       p(x) = Π_j [Φ((t_j + tol_j − μ_j(x)) / σ_j(x)) − Φ((t_j − tol_j − μ_j(x)) / σ_j(x))],
+
+   sampled by rejection from a Sobol sample of the box (a uniform prior). With one AoR and
+   several factors it is a curve or a surface, not a point: the honest answer.
+
+Proposals are a deterministic function of ``bayes.seed`` and the finished runs (every
+random draw is seeded by (seed, round)), so a killed campaign resumes with the same next
+points, and the run store hands back the runs it already has.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+
+N_CANDIDATES_LOG2 = 11          # 2048 Sobol candidates per slot search
+N_LOCAL = 64                    # local candidates around each of the best points
+N_MC = 256                      # Monte Carlo draws of the acquisition
+N_POSTERIOR_LOG2 = 14           # 16384 Sobol points for the posterior set
+FAILED_EXCLUSION = 0.03         # candidates this close (unit box) to a failed point are skipped
+
+
+@dataclass
+class BayesPoint:
+    """One proposed factor combination and its runs (one per target condition)."""
+
+    index: int
+    round: int
+    kind: str                    # "initial" | "acquisition" | "verification"
+    x: np.ndarray                # in the unit box
+    values: dict[str, float]     # actual factor values by name
+    seed: int
+    verifies: int | None = None  # the point this one reruns
+    responses: list[float] = field(default_factory=list)   # per target (NaN: missing)
+    reasons: list[str | None] = field(default_factory=list)
+    keys: list[str] = field(default_factory=list)
+
+    def misfit(self, targets: list[dict]) -> float:
+        """D = max_j |y_j − t_j| / tol_j (NaN when a response is missing)."""
+        d = [abs(y - t["angle_deg"]) / t["tolerance_deg"] for y, t in zip(self.responses, targets)]
+        return max(d) if d and all(math.isfinite(v) for v in d) else math.nan
+
+
+@dataclass
+class BayesOutcome:
+    points: list[BayesPoint]
+    targets: list[dict]
+    factor_names: list[str]
+    lows: np.ndarray
+    highs: np.ndarray
+    best: dict | None
+    verified: bool
+    stop_reason: str
+    posterior: list[dict]
+    posterior_unit: np.ndarray
+    posterior_fraction: float
+    gp_kernels: list[str]
+    runs_used: int
+    bookkeeping: dict
+
+
+def _qmc(kind: str, d: int, seed):
+    """A scipy QMC engine seeded deterministically (``rng`` since SciPy 1.15, ``seed`` before)."""
+    from scipy.stats import qmc
+
+    cls = qmc.LatinHypercube if kind == "lhs" else qmc.Sobol
+    try:
+        return cls(d=d, rng=np.random.default_rng(seed))
+    except TypeError:   # pragma: no cover - SciPy < 1.15
+        return cls(d=d, seed=np.random.default_rng(seed))
+
+
+def _run_seed(bayes_seed: int, index: int) -> int:
+    return int(np.random.default_rng([bayes_seed, 1, index]).integers(1, 2**31 - 1))
+
+
+class TargetGP:
+    """The GP of one target's response, with the latent (noise-free) predictive sd."""
+
+    def __init__(self, X: np.ndarray, y: np.ndarray, seed: int, kernel=None):
+        from sklearn.exceptions import ConvergenceWarning
+        from sklearn.gaussian_process import GaussianProcessRegressor
+        from sklearn.gaussian_process.kernels import ConstantKernel, Matern, WhiteKernel
+
+        d = X.shape[1]
+        fixed = kernel is not None
+        if kernel is None:
+            kernel = (ConstantKernel(1.0, (1e-2, 1e2))
+                      * Matern(length_scale=np.full(d, 0.5), length_scale_bounds=(0.05, 20.0), nu=2.5)
+                      + WhiteKernel(1e-2, (1e-6, 0.5)))
+        self.gp = GaussianProcessRegressor(kernel=kernel, normalize_y=True, optimizer=None if fixed else "fmin_l_bfgs_b",
+                                           n_restarts_optimizer=0 if fixed else 4, random_state=seed)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ConvergenceWarning)
+            warnings.simplefilter("ignore", UserWarning)
+            self.gp.fit(X, y)
+        self.X, self.y, self.seed = X, y, seed
+
+    @property
+    def kernel(self):
+        return self.gp.kernel_
+
+    def noise_var(self) -> float:
+        """The fitted white-noise variance in the response's units (deg²)."""
+        k = self.gp.kernel_
+        nl = k.k2.noise_level if hasattr(k, "k2") and hasattr(k.k2, "noise_level") else 0.0
+        return float(nl) * float(np.atleast_1d(self.gp._y_train_std)[0]) ** 2
+
+    def predict(self, C: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Latent mean and sd at ``C`` (the run-to-run noise taken out of sklearn's sd)."""
+        mu, sd = self.gp.predict(C, return_std=True)
+        var = np.maximum(sd**2 - self.noise_var(), 1e-12)
+        return mu, np.sqrt(var)
+
+    def believe(self, x: np.ndarray) -> "TargetGP":
+        """The same GP (fixed kernel) told its own prediction at ``x``."""
+        mu, _ = self.predict(x[None, :])
+        return TargetGP(np.vstack([self.X, x]), np.append(self.y, mu[0]), self.seed, kernel=self.kernel)
+
+
+def _misfit_samples(gps, C, targets, Z):
+    """D sampled at candidates ``C``: (n_candidates, n_draws)."""
+    d = None
+    for j, (gp, t) in enumerate(zip(gps, targets)):
+        mu, sd = gp.predict(C)
+        y = mu[:, None] + sd[:, None] * Z[None, :, j]
+        dj = np.abs(y - t["angle_deg"]) / t["tolerance_deg"]
+        d = dj if d is None else np.maximum(d, dj)
+    return d
+
+
+def _predicted_misfit(gps, C, targets) -> np.ndarray:
+    d = None
+    for gp, t in zip(gps, targets):
+        mu, _ = gp.predict(C)
+        dj = np.abs(mu - t["angle_deg"]) / t["tolerance_deg"]
+        d = dj if d is None else np.maximum(d, dj)
+    return d
+
+
+def within_probability(gps, C, targets) -> np.ndarray:
+    """p(x): the GP probability that every latent response is within its tolerance."""
+    from scipy.stats import norm
+
+    p = np.ones(len(C))
+    for gp, t in zip(gps, targets):
+        mu, sd = gp.predict(C)
+        lo, hi = t["angle_deg"] - t["tolerance_deg"], t["angle_deg"] + t["tolerance_deg"]
+        p *= norm.cdf((hi - mu) / sd) - norm.cdf((lo - mu) / sd)
+    return p
+
+
+def fit_gps(points: list[BayesPoint], n_targets: int, seed: int) -> list[TargetGP] | None:
+    """One GP per target on the points with that response; None while any has < 3 points."""
+    gps = []
+    for j in range(n_targets):
+        ok = [p for p in points if math.isfinite(p.responses[j])]
+        if len(ok) < 3:
+            return None
+        X = np.array([p.x for p in ok])
+        y = np.array([p.responses[j] for p in ok])
+        gps.append(TargetGP(X, y, seed))
+    return gps
+
+
+def propose(points: list[BayesPoint], targets: list[dict], d: int, n: int, round_: int, seed: int,
+            initial: int) -> list[tuple[np.ndarray, str, int | None]]:
+    """The next ``n`` points (unit box) as (x, kind, verifies): deterministic in its inputs."""
+    if round_ == 0:
+        return [(x, "initial", None) for x in _qmc("lhs", d, [seed, 0]).random(min(initial, n) if n else 0)]
+    out: list[tuple[np.ndarray, str, int | None]] = []
+    verified = {p.verifies for p in points if p.verifies is not None}
+    hits = [p for p in points if p.kind != "verification" and p.index not in verified
+            and math.isfinite(p.misfit(targets)) and p.misfit(targets) <= 1.0]
+    if hits and n:
+        h = min(hits, key=lambda p: (p.misfit(targets), p.index))
+        out.append((h.x.copy(), "verification", h.index))
+    slots = n - len(out)
+    if slots <= 0:
+        return out
+    gps = fit_gps(points, len(targets), seed)
+    if gps is None:   # too few responses for a surrogate: keep filling the box
+        sob = _qmc("sobol", d, [seed, 2, round_]).random(2 ** max(1, math.ceil(math.log2(slots))))
+        return out + [(x, "initial", None) for x in sob[:slots]]
+    rng = np.random.default_rng([seed, 3, round_])
+    C = _qmc("sobol", d, [seed, 4, round_]).random(2**N_CANDIDATES_LOG2)
+    X_obs = np.array([p.x for p in points])
+    pred = _predicted_misfit(gps, X_obs, targets)
+    best_idx = np.argsort(pred, kind="stable")[:5]
+    local = [np.clip(X_obs[i] + 0.05 * rng.standard_normal((N_LOCAL, d)), 0.0, 1.0) for i in best_idx]
+    C = np.vstack([C, *local])
+    failed = np.array([p.x for p in points if all(not math.isfinite(v) for v in p.responses)])
+    if len(failed):
+        near = np.min(np.linalg.norm(C[:, None, :] - failed[None, :, :], axis=2), axis=1) < FAILED_EXCLUSION
+        C = C[~near]
+    Z = rng.standard_normal((N_MC, len(targets)))
+    d_star = float(np.min(pred))
+    for _ in range(slots):
+        ei = np.maximum(d_star - _misfit_samples(gps, C, targets, Z), 0.0).mean(axis=1)
+        i = int(np.argmax(ei))
+        x = C[i].copy()
+        out.append((x, "acquisition", None))
+        gps = [g.believe(x) for g in gps]
+        d_star = min(d_star, float(_predicted_misfit(gps, x[None, :], targets)[0]))
+        C = np.delete(C, i, axis=0)
+    return out
+
+
+def _conditions(targets: list[dict]) -> tuple[list[tuple[str, ...]], list[int]]:
+    conds: list[tuple[str, ...]] = []
+    which = []
+    for t in targets:
+        c = tuple(t.get("set") or ())
+        if c not in conds:
+            conds.append(c)
+        which.append(conds.index(c))
+    return conds, which
+
+
+def _json_float(v: float) -> float:
+    """Round-trip through JSON: the same float whether it came from a worker or the store."""
+    return float(json.loads(json.dumps(v))) if math.isfinite(v) else math.nan
+
+
+def run_bayes(ctx, res) -> BayesOutcome:
+    """Run (or resume) the Bayesian strategy of ``ctx.cfg``; fills ``res`` and returns the outcome."""
+    from demcal.calibrate.campaign import _is_heap, response_of, run_specs, run_specs_batch, why_missing
+
+    cfg, b = ctx.cfg, ctx.cfg.bayes
+    targets = res.targets
+    names = [f.name for f in cfg.factors]
+    lows = np.array([f.low for f in cfg.factors], dtype=float)
+    highs = np.array([f.high for f in cfg.factors], dtype=float)
+    d = len(names)
+    conds, cond_of = _conditions(targets)
+    per_point = len(conds)
+    if b.budget < per_point:
+        from demcal.errors import InputError
+
+        raise InputError(f"bayes.budget {b.budget} is below the {per_point} runs one point costs "
+                         "(one per target condition)")
+    batch = b.batch or getattr(ctx.executor, "workers", None) or cfg.workers or 1
+    initial = b.initial or max(d + 2, batch)
+    points: list[BayesPoint] = []
+    bookkeeping = {"reused": 0, "ran": 0, "failed": 0, "wall_time_s": 0.0}
+    stop_reason = "budget spent"
+    round_ = 0
+    while True:
+        used = len(points) * per_point
+        n = min(batch if round_ else initial, (b.budget - used) // per_point)
+        if n <= 0:
+            break
+        props = propose(points, targets, d, n, round_, b.seed, initial)
+        if not props:
+            break
+        new = []
+        for x, kind, verifies in props:
+            i = len(points) + len(new)
+            seed = _run_seed(b.seed, i)
+            values = {nm: float(lo + xi * (hi - lo)) for nm, xi, lo, hi in zip(names, x, lows, highs)}
+            new.append(BayesPoint(index=i, round=round_, kind=kind, x=np.asarray(x, dtype=float),
+                                  values=values, seed=seed, verifies=verifies))
+        specs = []
+        for c in conds:
+            specs += run_specs(ctx, [p.values for p in new], [p.seed for p in new], f"bayes round {round_}", c)
+        outcome = run_specs_batch(ctx, specs, f"bayes round {round_}")
+        for k in ("reused", "ran", "failed", "wall_time_s"):
+            bookkeeping[k] += getattr(outcome, k)
+        m = len(new)
+        for j, p in enumerate(new):
+            p.keys = [outcome.keys[c * m + j] for c in range(per_point)]
+            for t, c in zip(targets, cond_of):
+                s, e = outcome.results[c * m + j], outcome.errors[c * m + j]
+                v = response_of(s, t["response"]) if _is_heap(s, cfg.min_heap_fraction) else math.nan
+                p.responses.append(_json_float(v))
+                p.reasons.append(why_missing(s, e, t["response"], cfg.min_heap_fraction))
+        points += new
+        round_ += 1
+        done = [p for p in new if p.kind == "verification" and p.misfit(targets) <= 1.0]
+        if done:
+            stop_reason = "verified within tolerance"
+            break
+
+    gps = fit_gps(points, len(targets), b.seed)
+    best, verified = _best(points, targets, gps)
+    post_unit, frac = np.empty((0, d)), 0.0
+    if gps is not None:
+        P = _qmc("sobol", d, [b.seed, 5]).random(2**N_POSTERIOR_LOG2)
+        p = within_probability(gps, P, targets)
+        u = np.random.default_rng([b.seed, 6]).random(len(P))
+        keep = u < p
+        frac = float(keep.mean())
+        post_unit = P[keep][: b.posterior_samples]
+    posterior = [{nm: float(lo + xi * (hi - lo)) for nm, xi, lo, hi in zip(names, x, lows, highs)}
+                 for x in post_unit]
+    if not verified:
+        res.notes.append(f"bayes: no verified run within tolerance after {len(points) * per_point} runs "
+                         f"(budget {b.budget}); best is the point of smallest predicted misfit")
+    if gps is None:
+        res.notes.append("bayes: fewer than 3 runs gave a response for some target: no surrogate, no posterior")
+    elif not len(post_unit):
+        res.notes.append("bayes: the posterior set is empty (no factor combination of the box is "
+                         "predicted within tolerance): widen the ranges")
+    for p in points:   # refused / failed runs, for the report
+        for j, t in enumerate(targets):
+            if p.reasons[j] is not None:
+                img = ctx.out / "runs" / p.keys[cond_of[j]][:16] / "heap_side.png"
+                res.refused.append({"stage": f"bayes round {p.round}", "run_key": p.keys[cond_of[j]][:16],
+                                    "seed": p.seed, **p.values, "target": t["name"], "reason": p.reasons[j],
+                                    "image": str(img.relative_to(ctx.out)) if img.is_file() else None})
+    return BayesOutcome(points=points, targets=targets, factor_names=names, lows=lows, highs=highs,
+                        best=best, verified=verified, stop_reason=stop_reason if verified else "budget spent",
+                        posterior=posterior, posterior_unit=post_unit, posterior_fraction=frac,
+                        gp_kernels=[str(g.kernel) for g in gps] if gps else [],
+                        runs_used=len(points) * per_point, bookkeeping=bookkeeping)
+
+
+def _best(points: list[BayesPoint], targets: list[dict], gps) -> tuple[dict | None, bool]:
+    """The verified point (mean of its runs), else the run point of smallest predicted misfit."""
+    ver = [p for p in points if p.kind == "verification" and p.misfit(targets) <= 1.0]
+    if ver:
+        v = ver[0]
+        group = [points[v.verifies], v]
+        verified = True
+    else:
+        ok = [p for p in points if math.isfinite(p.misfit(targets))]
+        if not ok:
+            return None, False
+        if gps is not None:
+            pred = _predicted_misfit(gps, np.array([p.x for p in ok]), targets)
+            v = ok[int(np.argmin(pred))]
+        else:
+            v = min(ok, key=lambda p: p.misfit(targets))
+        group = [p for p in points if np.array_equal(p.x, v.x)]
+        verified = False
+    resp, err = {}, {}
+    for j, t in enumerate(targets):
+        vals = [p.responses[j] for p in group if math.isfinite(p.responses[j])]
+        mean = float(np.mean(vals)) if vals else math.nan
+        resp[t["name"]] = mean
+        err[t["name"]] = mean - t["angle_deg"]
+    return {"factors": dict(v.values), "response": resp, "error": err,
+            "runs": [p.index for p in group], "verified": verified,
+            "response_name": {t["name"]: t["response"] for t in targets}}, verified
+
+
+def bayes_record(o: BayesOutcome) -> dict:
+    """The Bayesian part of ``calibration.json``."""
+    runs = []
+    for p in o.points:
+        runs.append({"index": p.index, "round": p.round, "kind": p.kind, "verifies": p.verifies,
+                     "seed": p.seed, "factors": p.values,
+                     "responses": {t["name"]: v for t, v in zip(o.targets, p.responses)},
+                     "misfit": p.misfit(o.targets), "run_keys": [k[:16] for k in p.keys]})
+    q = {}
+    if len(o.posterior):
+        arr = np.array([[s[n] for n in o.factor_names] for s in o.posterior])
+        for k, n in enumerate(o.factor_names):
+            q[n] = {"p05": float(np.quantile(arr[:, k], 0.05)), "median": float(np.median(arr[:, k])),
+                    "p95": float(np.quantile(arr[:, k], 0.95))}
+    return {"runs_used": o.runs_used, "best": o.best, "posterior": o.posterior,
+            "bayes": {"verified": o.verified, "stop_reason": o.stop_reason, "runs": runs,
+                      "posterior_fraction_of_box": o.posterior_fraction,
+                      "posterior_quantiles": q, "gp_kernels": o.gp_kernels}}
