@@ -84,3 +84,58 @@ def cli_env() -> dict:
     env = dict(os.environ)
     env["PYTHONPATH"] = str(ROOT / "src") + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
     return env
+
+
+SURFACE = ROOT / "examples" / "command" / "surface.py"
+
+FACTOR_TABLES = {
+    "mu_r": (0.05, 0.2),
+    "gamma": (0.03, 0.1),
+    "mu_s": (0.2, 1.0),
+    "mu_w": (0.3, 0.8),
+}
+
+
+def surface_campaign_text(*, strategy: str = "bayes", factors=("mu_r", "gamma"), target: float = 42.0,
+                          args: tuple[str, ...] = (), extra: str = "", targets: str | None = None,
+                          timeout_s: float = 30.0, workers: int = 2) -> str:
+    """A campaign of the external-command scene on examples/command/surface.py (a known
+    quadratic AoR surface plus noise; no DEM, each run a fraction of a second)."""
+    argv = ", ".join(f'"{a}"' for a in ["{python}", str(SURFACE), "{params}", "{out}", *args])
+    fac = "".join(f'\n[[factors]]\nname = "{n}"\nkey = "{n}"\nlow = {FACTOR_TABLES[n][0]}\n'
+                  f'high = {FACTOR_TABLES[n][1]}\n' for n in factors)
+    tgt = targets if targets is not None else f"[target]\nangle_deg = {target}\n"
+    return (f'name = "surface"\nscene = "command"\nstrategy = "{strategy}"\nworkers = {workers}\n{extra}\n'
+            f'[command]\nargv = [{argv}]\nparameters = ["mu_r", "gamma", "mu_s", "mu_w"]\n'
+            f'responses = ["angle_deg", "height_diameter_deg"]\ntimeout_s = {timeout_s}\n\n'
+            f'{tgt}{fac}')
+
+
+def write_surface_campaign(folder: Path, name: str = "surface.toml", **kw) -> Path:
+    p = Path(folder) / name
+    p.write_text(surface_campaign_text(**kw))
+    return p
+
+
+def surface_true(mu_r, gamma, mu_s=0.6):
+    """The script's noise-free AoR (degrees), as in examples/command/surface.py."""
+    a = (mu_r - 0.125) / 0.075
+    b = (gamma - 0.065) / 0.035
+    c = (mu_s - 0.6) / 0.4
+    return 40 + 6 * a + 4 * b + 1.5 * a * b - 2 * a * a - b * b + 0.5 * c
+
+
+def group_processes(pgid: int) -> list[int]:
+    """Pids of the live (not zombie) processes of a process group (Linux /proc)."""
+    pids = []
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            stat = (d / "stat").read_text()
+        except OSError:
+            continue
+        fields = stat[stat.rindex(")") + 2:].split()
+        if fields[0] != "Z" and int(fields[2]) == pgid:
+            pids.append(int(d.name))
+    return pids

@@ -115,7 +115,7 @@ BAD = [
     ("no_target", lambda t: t.replace("[target]\nangle_deg = 40.0\n", ""), "target"),
     ("unknown_key", lambda t: t.replace('name = "tiny"', 'name = "tiny"\nwrokers = 2'), "wrokers: unknown key"),
     ("bad_factor_key", lambda t: t.replace('key = "particle_particle.static_friction"',
-                                           'key = "particle_particle.static_frict"'), "not a repose-config key"),
+                                           'key = "particle_particle.static_frict"'), "not a physical parameter"),
     ("low_above_high", lambda t: t.replace("low = 0.2\nhigh = 1.0", "low = 1.0\nhigh = 0.2"), "must be below high"),
     ("negative_friction", lambda t: t.replace("low = 0.2\nhigh = 1.0", "low = -0.2\nhigh = 1.0"), "pp_static_friction"),
     ("bad_alpha", lambda t: t.replace("alpha = 0.10", "alpha = 1.5"), "alpha"),

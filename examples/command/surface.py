@@ -1,13 +1,15 @@
 """A stand-in simulator for the command scene (docs/calibrate.md): a known response surface.
 
-    python surface.py PARAMS_JSON OUT_DIR [--noise SD] [--mode ok|fail|hang|garbage|particles]
+    python surface.py PARAMS_JSON OUT_DIR [--noise SD] [--sleep S]
+                      [--mode ok|fail|hang|garbage|particles] [--misbehave-above MU_R]
 
 Reads ``params.json`` (``parameters``: mu_s, mu_r, gamma, mu_w; ``seed``) and writes
 ``OUT_DIR/result.json`` with ``angle_deg`` (the quadratic below plus Gaussian noise of sd
 ``--noise`` degrees drawn from the run's seed) and ``height_diameter_deg`` (a second,
 smaller response). Missing parameters take the centre of their range. The other modes
 misbehave on purpose, for the tests: exit 3, sleep forever, write garbage, or write
-particle positions (a cone of spheres) for demcal to measure.
+particle positions (a cone of spheres) for demcal to measure; with ``--misbehave-above``
+only runs with mu_r above that value misbehave. ``--sleep`` makes each run take S seconds.
 
     AoR = 40 + 6 a + 4 b + 1.5 a b − 2 a² − 1 b² + 0.5 c      (degrees)
 
@@ -62,11 +64,16 @@ def main() -> int:
     ap.add_argument("out")
     ap.add_argument("--noise", type=float, default=0.3)
     ap.add_argument("--mode", default="ok", choices=["ok", "fail", "hang", "garbage", "particles"])
+    ap.add_argument("--misbehave-above", type=float, default=None)
+    ap.add_argument("--sleep", type=float, default=0.0)
     a = ap.parse_args()
     spec = json.loads(Path(a.params).read_text())
     params, seed = spec["parameters"], int(spec["seed"])
     out = Path(a.out)
-    mode = params.get("mode", a.mode)
+    mode = a.mode
+    if a.misbehave_above is not None and float(params.get("mu_r", 0.0)) <= a.misbehave_above:
+        mode = "ok"
+    time.sleep(a.sleep)
     if mode == "fail":
         print("surface.py: the solver diverged (a test failure)", file=sys.stderr)
         return 3

@@ -15,8 +15,9 @@ def calibrate(
                                          help="Dask scheduler address (tcp://host:8786); default: local processes."),
     json_out: bool = typer.Option(False, "--json", help="Print calibration.json on stdout."),
 ) -> None:
-    """Run (or resume) a calibration campaign: target AoR → screening → Box-Behnken →
-    response surface → optimizer → verification runs → report."""
+    """Run (or resume) a calibration campaign: target AoR → the study's pipeline (screening →
+    Box-Behnken → response surface → optimizer → verification) or a sequential Bayesian
+    design → report."""
     from demcal.calibrate.campaign import run_campaign
     from demcal.errors import SimulationError
 
@@ -38,8 +39,19 @@ def calibrate(
     from rich.table import Table
 
     console = Console()
-    t = res.target
-    console.print(f"target AoR [bold]{t['angle_deg']:.2f}°[/bold] ({t['source']})")
+    for t in res.targets:
+        label = "" if len(res.targets) == 1 else f"{t['name']}: "
+        console.print(f"{label}target AoR [bold]{t['angle_deg']:.2f}°[/bold] ({t['source']}, "
+                      f"response {t['response']})")
+    if res.bayes is not None:
+        o = res.bayes
+        b = o.best
+        if b:
+            vals = ", ".join(f"{k} = {v:.4g}" for k, v in b["factors"].items())
+            got = ", ".join(f"{b['response'][k]:.2f}° ({b['error'][k]:+.2f}°)" for k in b["response"])
+            console.print(f"best ({'verified' if o.verified else 'NOT verified'}): {vals} → {got}")
+        console.print(f"bayes: {o.runs_used} runs, {o.stop_reason}; posterior set: "
+                      f"{len(o.posterior)} samples ({100 * o.posterior_fraction:.1f} % of the box)")
     if res.screening_result is not None:
         console.print("significant (screening): " + (", ".join(res.screening_result.significant) or "none"))
     if res.rsm_result is not None:
