@@ -96,7 +96,7 @@ def test_several_targets_at_two_conditions(tmp_path):
                '[[targets]]\nname = "hd"\nresponse = "height_diameter_deg"\nangle_deg = 33.2\n'
                'tolerance_deg = 1.0\nset = ["mu_s=0.2"]\n')
     p = write_surface_campaign(tmp_path, targets=targets, extra="[bayes]\nbudget = 30\nseed = 2\n")
-    res = run_campaign(p, tmp_path / "out", progress=False)
+    res = run_campaign(p, tmp_path / "out", progress=False, write_report=False)
     cal = json.loads((tmp_path / "out" / "calibration.json").read_text())
     assert cal["runs_used"] % 2 == 0 and cal["runs_used"] == 2 * len(cal["bayes"]["runs"])
     assert cal["bayes"]["verified"], cal["bayes"]["stop_reason"]

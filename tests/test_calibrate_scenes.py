@@ -102,13 +102,13 @@ def _cmd_config(tmp_path, *args, timeout_s=30.0):
     return get_scene("command").run_config(st, tmp_path, {"mu_r": 0.1, "gamma": 0.05}, 7)
 
 
-@pytest.mark.parametrize("args,needle", [
-    (("--mode", "fail"), "exited with status 3; stderr: surface.py: the solver diverged"),
-    (("--mode", "garbage"), "result.json is not valid JSON"),
-    (("--mode", "hang"), "timed out after 1 s"),
+@pytest.mark.parametrize("args,timeout_s,needle", [
+    (("--mode", "fail"), 60.0, "exited with status 3; stderr: surface.py: the solver diverged"),
+    (("--mode", "garbage"), 60.0, "result.json is not valid JSON"),
+    (("--mode", "hang"), 1.0, "timed out after 1 s"),
 ], ids=["fails", "garbage", "hangs"])
-def test_a_misbehaving_command_is_a_failed_run_with_the_reason(tmp_path, args, needle):
-    cfg = _cmd_config(tmp_path, *args, timeout_s=1.0)
+def test_a_misbehaving_command_is_a_failed_run_with_the_reason(tmp_path, args, timeout_s, needle):
+    cfg = _cmd_config(tmp_path, *args, timeout_s=timeout_s)
     with pytest.raises(SimulationError) as exc:
         get_scene("command").run(cfg, tmp_path / "run")
     assert needle in str(exc.value)

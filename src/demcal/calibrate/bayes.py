@@ -116,7 +116,7 @@ class TargetGP:
                       * Matern(length_scale=np.full(d, 0.5), length_scale_bounds=(0.05, 20.0), nu=2.5)
                       + WhiteKernel(1e-2, (1e-6, 0.5)))
         self.gp = GaussianProcessRegressor(kernel=kernel, normalize_y=True, optimizer=None if fixed else "fmin_l_bfgs_b",
-                                           n_restarts_optimizer=0 if fixed else 4, random_state=seed)
+                                           n_restarts_optimizer=0 if fixed else 2, random_state=seed)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", ConvergenceWarning)
             warnings.simplefilter("ignore", UserWarning)
