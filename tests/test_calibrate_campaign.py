@@ -16,7 +16,8 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from calibrate_helpers import PYTHON, cli_env, tiny_campaign_text, write_tiny_campaign  # noqa: E402
+from calibrate_helpers import (PYTHON, cli_env, group_processes, tiny_campaign_text,  # noqa: E402
+                               write_tiny_campaign)
 
 from demcal.calibrate.campaign import run_campaign  # noqa: E402
 from demcal.calibrate.store import RunStore  # noqa: E402
@@ -87,10 +88,20 @@ def test_resume_after_kill(tmp_path, uninterrupted):
                 with RunStore(db) as st:
                     if st.count("done") >= 5:
                         break
+        os.kill(proc.pid, signal.SIGKILL)     # the CLI only: its workers must die with it
+        proc.wait()
+        deadline = time.time() + 5
+        while group_processes(proc.pid) and time.time() < deadline:
+            time.sleep(0.1)
+        left = group_processes(proc.pid)
     finally:
-        os.killpg(proc.pid, signal.SIGKILL)   # the CLI and its worker processes
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
         proc.wait()
     assert proc.returncode == -signal.SIGKILL, "the campaign finished before it could be killed"
+    assert left == [], f"DEM workers left 5 s after kill -9 of the campaign: {left}"
     with RunStore(db) as st:
         done_before = {r.key: r.finished_at for r in st.records("done")}
     assert 5 <= len(done_before) < 23
@@ -126,6 +137,11 @@ BAD = [
                                                'center_points = 2\nseed = 2\nfactors = ["a", "b", "c"]'),
      "unknown factor"),
     ("not_toml", lambda t: t + "\n[[[", "not valid TOML"),
+    ("bad_response", lambda t: t.replace('response = "height_diameter_deg"', 'response = "volume_deg"'),
+     "the repose scene gives angle_deg, height_diameter_deg, line_fit_deg"),
+    ("two_targets_study", lambda t: t.replace("[target]\nangle_deg = 40.0\n",
+                                              "[[targets]]\nangle_deg = 40.0\n[[targets]]\nangle_deg = 35.0\n"),
+     "the study strategy takes one target"),
 ]
 
 

@@ -194,10 +194,10 @@ def test_unreadable_particle_file_is_a_failed_run(tmp_path):
 
 
 def test_campaign_goes_on_past_failing_and_hanging_runs(tmp_path):
-    """Runs above mu_r 0.17 hang (timeout 1 s); the Bayesian campaign records them as failed
+    """Runs above mu_r 0.17 hang (timeout 4 s); the Bayesian campaign records them as failed
     with the reason and still reaches the target."""
     p = write_surface_campaign(tmp_path, args=("--mode", "hang", "--misbehave-above", "0.17"),
-                               timeout_s=1.0, extra="[bayes]\nbudget = 16\nseed = 3\ninitial = 6\n")
+                               timeout_s=4.0, extra="[bayes]\nbudget = 16\nseed = 3\ninitial = 6\n")
     res = run_campaign(p, tmp_path / "out", progress=False)
     cal = json.loads((tmp_path / "out" / "calibration.json").read_text())
     failed = [r for r in cal["refused_runs"] if "timed out" in r["reason"]]

@@ -1,0 +1,188 @@
+"""Reliability of the campaign (issue 13): no-op factors and empty stages refused, a
+non-Dask scheduler refused before anything is created, one campaign per out dir, targets
+checked before any run, Ctrl-C stops everything."""
+
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from calibrate_helpers import (PYTHON, ROOT, cli_env, group_processes, tiny_campaign_text,  # noqa: E402
+                               write_surface_campaign)
+
+from demcal.calibrate.lock import LOCK_NAME, OutDirLock  # noqa: E402
+from demcal.errors import InputError  # noqa: E402
+
+
+def _calibrate(path, out, *extra, timeout=60):
+    return subprocess.run([PYTHON, "-m", "demcal", "calibrate", str(path), "--out", str(out), *extra],
+                          env=cli_env(), capture_output=True, text=True, timeout=timeout)
+
+
+def _one_line_error(r, needle):
+    assert r.returncode == 2, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: "), r.stderr
+    assert needle in lines[0], lines[0]
+
+
+@pytest.mark.parametrize("key", ["particles.seed", "preset", "particles.count", "run.t_end"])
+def test_a_factor_must_be_a_physical_parameter(tmp_path, key):
+    p = tmp_path / "c.toml"
+    p.write_text(tiny_campaign_text().replace('key = "particle_particle.surface_energy"', f'key = "{key}"'))
+    r = _calibrate(p, tmp_path / "o")
+    _one_line_error(r, f"key '{key}' is not a physical parameter of the repose scene")
+    assert not (tmp_path / "o").exists()
+
+
+def test_empty_stages_refused(tmp_path):
+    p = tmp_path / "c.toml"
+    p.write_text(tiny_campaign_text().replace('workers = 2', 'workers = 2\nstages = []'))
+    _one_line_error(_calibrate(p, tmp_path / "o"), "stages: give at least one stage")
+
+
+@pytest.mark.parametrize("moisture,needle", [
+    ("45", "not an angle of repose in (0, 90)°"),     # percent given for fraction data
+    ("-1", "greater than or equal to 0"),
+])
+def test_moisture_target_checked_before_any_run(tmp_path, moisture, needle):
+    p = tmp_path / "c.toml"
+    csv = ROOT / "examples" / "moisture.csv"
+    p.write_text(tiny_campaign_text().replace("[target]\nangle_deg = 40.0\n",
+                                              f'[target.moisture]\ndata = "{csv}"\nmoisture = {moisture}\n'))
+    r = _calibrate(p, tmp_path / "o")
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert r.stderr.startswith("error: ") and "moisture" in r.stderr
+    if moisture == "-1":
+        assert needle in r.stderr
+    assert not (tmp_path / "o").exists()          # nothing ran, nothing was created
+
+
+class _FakeService:
+    """A TCP service on 127.0.0.1 that is not Dask: it greets with ``banner`` (or says nothing)."""
+
+    def __init__(self, banner: bytes | None):
+        self.sock = socket.socket()
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.listen(8)
+        self.port = self.sock.getsockname()[1]
+        self.banner = banner
+        self.conns = []
+        self.thread = threading.Thread(target=self._serve, daemon=True)
+        self.thread.start()
+
+    def _serve(self):
+        while True:
+            try:
+                c, _ = self.sock.accept()
+            except OSError:
+                return
+            self.conns.append(c)
+            if self.banner:
+                c.sendall(self.banner)
+
+    def close(self):
+        self.sock.close()
+        for c in self.conns:
+            c.close()
+        self.thread.join(5)
+
+
+@pytest.mark.parametrize("banner", [b"HTTP/1.1 400 Bad Request\r\n\r\n" + b"\xff" * 64,
+                                    b"SSH-2.0-OpenSSH_9.6\r\n"], ids=["http", "ssh"])
+def test_a_scheduler_that_is_not_dask_is_refused_and_nothing_is_created(tmp_path, banner):
+    svc = _FakeService(banner)
+    try:
+        p = write_surface_campaign(tmp_path)
+        t0 = time.time()
+        r = _calibrate(p, tmp_path / "o", "--scheduler", f"tcp://127.0.0.1:{svc.port}")
+        assert time.time() - t0 < 30
+    finally:
+        svc.close()
+    _one_line_error(r, "not a Dask scheduler")
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_silent_service_is_refused_within_the_connect_timeout():
+    from demcal.calibrate.runner import probe_dask_scheduler
+
+    svc = _FakeService(None)
+    try:
+        t0 = time.time()
+        with pytest.raises(InputError, match="no handshake within 1 s"):
+            probe_dask_scheduler(f"tcp://127.0.0.1:{svc.port}", timeout=1.0)
+        assert time.time() - t0 < 3
+    finally:
+        svc.close()
+
+
+# a real Dask scheduler passes the probe: tests/test_calibrate_store.py::test_scheduler_address
+
+
+def _start(path, out):
+    return subprocess.Popen([PYTHON, "-m", "demcal", "calibrate", str(path), "--out", str(out)],
+                            env=cli_env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+
+
+def _wait_for_lock(out: Path, proc, timeout=60.0):
+    t0 = time.time()
+    while time.time() - t0 < timeout and proc.poll() is None:
+        lock = out / LOCK_NAME
+        if lock.is_file() and lock.read_text().strip() == str(proc.pid):
+            return
+        time.sleep(0.1)
+    raise AssertionError("the campaign did not take the lock")
+
+
+def _kill_group(proc):
+    try:
+        os.killpg(proc.pid, signal.SIGKILL)
+    except ProcessLookupError:
+        pass
+    proc.wait()
+
+
+def test_one_campaign_per_out_dir_and_the_lock_dies_with_its_holder(tmp_path):
+    p = write_surface_campaign(tmp_path, args=("--sleep", "30"), extra="[bayes]\nbudget = 4\n")
+    out = tmp_path / "out"
+    first = _start(p, out)
+    try:
+        _wait_for_lock(out, first)
+        r = _calibrate(p, out)
+        _one_line_error(r, f"in use by a running campaign (pid {first.pid})")
+        os.kill(first.pid, signal.SIGKILL)
+        first.wait()
+        with OutDirLock(out):      # released by the kernel with its holder
+            assert (out / LOCK_NAME).read_text().strip() == str(os.getpid())
+    finally:
+        _kill_group(first)
+
+
+def test_ctrl_c_stops_the_campaign_and_its_workers(tmp_path):
+    p = write_surface_campaign(tmp_path, args=("--sleep", "30"), extra="[bayes]\nbudget = 4\n")
+    out = tmp_path / "out"
+    proc = _start(p, out)
+    try:
+        _wait_for_lock(out, proc)
+        time.sleep(2.0)                       # the workers have started their commands
+        os.killpg(proc.pid, signal.SIGINT)    # what Ctrl-C in a terminal does
+        _, err = proc.communicate(timeout=30)
+        assert proc.returncode == 130, err
+        assert "interrupted" in err and "resume" in err
+        deadline = time.time() + 5
+        while group_processes(proc.pid) and time.time() < deadline:
+            time.sleep(0.1)
+        assert group_processes(proc.pid) == []
+    finally:
+        _kill_group(proc)
