@@ -9,6 +9,7 @@ Every user mistake is a one-line :class:`~demcal.errors.InputError`.
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Literal
 
@@ -91,6 +92,9 @@ class FactorEntry(StrictModel):
 
     @model_validator(mode="after")
     def _box(self) -> "FactorEntry":
+        for what, v in (("low", self.low), ("high", self.high), ("center", self.center)):
+            if v is not None and not math.isfinite(v):
+                raise ValueError(f"factor {self.name}: {what} must be finite")
         if not self.low < self.high:
             raise ValueError(f"factor {self.name}: low ({self.low:g}) must be below high ({self.high:g})")
         return self

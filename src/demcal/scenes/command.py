@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
 import os
 import signal
 import subprocess
@@ -98,10 +97,6 @@ class CommandScene:
         clash = sorted(set(settings.fixed) & {f.key for f in factors})
         if clash:
             raise InputError(f"[command] fixed: {clash[0]!r} is also a factor")
-        for f in factors:
-            for v in (f.low, f.high):
-                if not math.isfinite(v):
-                    raise InputError(f"factor {f.name}: low and high must be finite")
 
     def run_config(self, settings: CommandSettings, here: Path, values: dict[str, float], seed: int,
                    sets: Sequence[str] = ()) -> dict:
