@@ -144,6 +144,11 @@ def main() -> None:
                   "| seed | runs | samples | coverage | within 1° | within 2° |", "|---:|---:|---:|---:|---:|---:|"]
         for r, c in zip(b2, cm):
             lines.append(f"| {r['seed']} | {r['runs']} | {len(r['posterior'])} | {c[0]:.2f} | {c[1]:.2f} | {c[2]:.2f} |")
+        lines += ["", "Reading: the campaign stops at its first verified run, so the posterior rests on "
+                  "those few runs. Where the start and the acquisition left one end of the solution curve "
+                  "unexplored, the band misses it (low coverage), and a short campaign gives a wide band "
+                  "(low precision): more runs, or a second target, make it thinner. The known "
+                  "coefficients and run counts are in examples/command/surface.py."]
         if not args.skip_repose:
             rp = repose_run(tmp)
             print(f"repose quick: {rp['runs']} runs, verified {rp['verified']}, {rp['response_name']} "
