@@ -7,7 +7,8 @@ through a command (``command``). The campaign knows a scene only through this pr
 - ``name``: what the campaign file's ``scene = "..."`` names;
 - ``table`` and ``config_model``: the campaign-file table holding the scene's settings
   (``[base]`` for ``repose``, ``[command]`` for ``command``) and its pydantic model;
-- ``responses`` and ``default_response``: the *named* responses a run gives (degrees);
+- ``responses`` and ``default_response``: the *named* responses a run gives (degrees); a
+  scene whose responses depend on its settings also has ``responses_of(settings)``;
 - ``parameter_keys(settings)``: the physical parameters a factor may set (the only keys
   allowed as factors: a seed, a preset or a particle count is not a factor);
 - ``check(settings, here, factors)``: validate everything before any run starts;

@@ -132,7 +132,7 @@ class CommandScene:
                                         "out_dir": str(out)})
         subs = {"{params}": str(params_path), "{out}": str(out), "{seed}": str(config["seed"]),
                 "{python}": sys.executable}
-        argv = [subs.get(a, a) for a in config["argv"]]
+        argv = list(config["argv"])
         for k, v in subs.items():
             argv = [a.replace(k, v) for a in argv]
         t0 = time.perf_counter()
