@@ -21,23 +21,27 @@ BOND_KEYS = ("particle_particle.surface_energy", "particle_steel.surface_energy"
 
 
 def bond_number_range(cfg: CampaignConfig, here: Path) -> dict[str, tuple[float, float]]:
-    """(smallest, largest) Bo over the factor box, for ``particle_particle`` and ``particle_wall``."""
+    """(smallest, largest) Bo over the factor box, for ``particle_particle`` and ``particle_wall``
+    (repose scene only)."""
     from demcal.scenes.repose import bond_number
 
-    centre = {f.name: f.center if f.center is not None else 0.5 * (f.low + f.high)
+    centre = {f.key: f.center if f.center is not None else 0.5 * (f.low + f.high)
               for f in cfg.factors}
     moving = [f for f in cfg.factors if f.key in BOND_KEYS]
     seen: dict[str, list[float]] = {"particle_particle": [], "particle_wall": []}
     for corner in itertools.product(*[(f.low, f.high) for f in moving]):
-        values = {**centre, **{f.name: v for f, v in zip(moving, corner)}}
-        bo = bond_number(repose_for(cfg, here, values, seed=0))
+        values = {**centre, **{f.key: v for f, v in zip(moving, corner)}}
+        bo = bond_number(repose_for(cfg.base, here, values, seed=0))
         for k in seen:
             seen[k].append(bo[k])
     return {k: (min(v), max(v)) for k, v in seen.items()}
 
 
 def bond_number_lines(cfg: CampaignConfig, here: Path) -> list[str]:
-    """What ``demcal calibrate`` prints before running: the range, and a warning above Bo = 30."""
+    """What ``demcal calibrate`` prints before running: the range, and a warning above Bo = 30
+    (nothing for scenes other than ``repose``, whose cohesion law demcal does not know)."""
+    if cfg.scene != "repose":
+        return []
     rng = bond_number_range(cfg, here)
 
     def span(lo: float, hi: float) -> str:

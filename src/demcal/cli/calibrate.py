@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import typer
@@ -15,8 +14,9 @@ def calibrate(
                                          help="Dask scheduler address (tcp://host:8786); default: local processes."),
     json_out: bool = typer.Option(False, "--json", help="Print calibration.json on stdout."),
 ) -> None:
-    """Run (or resume) a calibration campaign: target AoR → screening → Box-Behnken →
-    response surface → optimizer → verification runs → report."""
+    """Run (or resume) a calibration campaign: target AoR → the study's pipeline (screening →
+    Box-Behnken → response surface → optimizer → verification) or a sequential Bayesian
+    design → report."""
     from demcal.calibrate.bond import bond_number_lines
     from demcal.calibrate.campaign import run_campaign
     from demcal.cli._paths import out_dir
@@ -36,16 +36,27 @@ def calibrate(
                    "run the same command again to resume", err=True)
         raise typer.Exit(130) from None
     if json_out:
-        from demcal.calibrate.store import _clean_json
+        from demcal.jsonio import dumps
 
-        typer.echo(json.dumps(_clean_json(res.calibration), indent=2))
+        typer.echo(dumps(res.calibration))
         return
     from rich.console import Console
     from rich.table import Table
 
     console = Console()
-    t = res.target
-    console.print(f"target AoR [bold]{t['angle_deg']:.2f}°[/bold] ({t['source']})")
+    for t in res.targets:
+        label = "" if len(res.targets) == 1 else f"{t['name']}: "
+        console.print(f"{label}target AoR [bold]{t['angle_deg']:.2f}°[/bold] ({t['source']}, "
+                      f"response {t['response']})")
+    if res.bayes is not None:
+        o = res.bayes
+        b = o.best
+        if b:
+            vals = ", ".join(f"{k} = {v:.4g}" for k, v in b["factors"].items())
+            got = ", ".join(f"{b['response'][k]:.2f}° ({b['error'][k]:+.2f}°)" for k in b["response"])
+            console.print(f"best ({'verified' if o.verified else 'NOT verified'}): {vals} → {got}")
+        console.print(f"bayes: {o.runs_used} runs, {o.stop_reason}; posterior set: "
+                      f"{len(o.posterior)} samples ({100 * o.posterior_fraction:.1f} % of the box)")
     if res.screening_result is not None:
         console.print("significant (screening): " + (", ".join(res.screening_result.significant) or "none"))
     if res.rsm_result is not None:
