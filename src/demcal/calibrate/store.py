@@ -43,10 +43,6 @@ CREATE TABLE IF NOT EXISTS runs (
 """
 
 
-# One JSON cleaner for all of demcal (demcal.jsonio); the old name stays for the callers in
-# calibrate/campaign.py and cli/calibrate.py until they import to_jsonable themselves.
-
-
 def canonical_json(obj: Any) -> str:
     return dumps(obj, sort_keys=True, compact=True)
 
