@@ -22,7 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable
 
-from demcal.jsonio import dumps, to_jsonable
+from demcal.jsonio import dumps
 
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS runs (
