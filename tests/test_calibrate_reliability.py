@@ -52,8 +52,8 @@ def test_empty_stages_refused(tmp_path):
 
 
 @pytest.mark.parametrize("moisture,needle", [
-    ("45", "not an angle of repose in (0, 90)°"),     # percent given for fraction data
-    ("-1", "greater than or equal to 0"),
+    ("45", "percent? 45 % is 0.45"),     # percent given for fraction data
+    ("-1", "not a fraction in [0, 1]"),
 ])
 def test_moisture_target_checked_before_any_run(tmp_path, moisture, needle):
     p = tmp_path / "c.toml"
@@ -63,8 +63,7 @@ def test_moisture_target_checked_before_any_run(tmp_path, moisture, needle):
     r = _calibrate(p, tmp_path / "o")
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
     assert r.stderr.startswith("error: ") and "moisture" in r.stderr
-    if moisture == "-1":
-        assert needle in r.stderr
+    assert needle in r.stderr
     assert not (tmp_path / "o").exists()          # nothing ran, nothing was created
 
 

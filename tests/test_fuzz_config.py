@@ -12,7 +12,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from demcal.config.base import validate
-from demcal.config.campaign import CampaignConfig, base_repose
+from demcal.config.campaign import CampaignConfig, check_campaign
 from demcal.config.repose import ReposeConfig, build_config
 from demcal.config.scene import scene_from_dict
 from reliability_helpers import BAD_VALUES, FUZZ, leaf_paths, mutate, one_line_or_ok
@@ -57,4 +57,4 @@ def test_repose_set_override(key, value):
 def test_campaign_model(path, value, action):
     cfg = one_line_or_ok(validate, CampaignConfig, mutate(CAMPAIGN, path, value, action), "c.toml")
     if cfg is not None:   # the factor keys and the base config, as load_campaign checks them
-        one_line_or_ok(base_repose, cfg, EX)
+        one_line_or_ok(check_campaign, cfg, EX)

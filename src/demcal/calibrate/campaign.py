@@ -20,6 +20,7 @@ from __future__ import annotations
 import json
 import math
 import shutil
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -290,14 +291,17 @@ def choose_rsm_factors(cfg: CampaignConfig, scr) -> tuple[list[str], list[str]]:
 
 def run_campaign(path: str | Path, out_dir: str | Path, *, scheduler: str | None = None,
                  progress: bool = True, write_report: bool = True,
-                 connect_timeout: float = 10.0) -> CampaignResult:
+                 connect_timeout: float = 10.0,
+                 on_checked: Callable[[CampaignConfig, Path], None] | None = None) -> CampaignResult:
     """Run (or resume) the campaign of ``path`` in ``out_dir``; returns its results.
 
     ``out_dir/runs.sqlite`` is the run store, ``out_dir/runs/<key>/`` each run's files;
     the report (``report.html``, PNGs, CSVs, ``calibration.json``) is written at the end.
     Everything that can be checked is checked before the folder is created: the file, the
     targets (photos, moisture), the scheduler; then the folder is locked for this process
-    (:class:`~demcal.calibrate.lock.OutDirLock`).
+    (:class:`~demcal.calibrate.lock.OutDirLock`). ``on_checked(cfg, here)`` is called once
+    all of that passed, before the first run (the CLI prints the Bond-number range there, so
+    a bad file still gets exactly one line).
     """
     cfg, here = load_campaign(path)
     out = Path(out_dir)
@@ -312,6 +316,8 @@ def run_campaign(path: str | Path, out_dir: str | Path, *, scheduler: str | None
     code_version = store_code_version()
     with open_executor(workers=cfg.workers, scheduler=scheduler, connect_timeout=connect_timeout) as ex, \
             OutDirLock(out):
+        if on_checked is not None:
+            on_checked(cfg, here)
         if Path(path).resolve() != (out / "campaign.toml").resolve():
             shutil.copyfile(path, out / "campaign.toml")   # what this folder was run from
         res = CampaignResult(config=cfg, out_dir=out, target=targets[0], factors=_factor_objects(cfg),

@@ -20,14 +20,16 @@ def calibrate(
     from demcal.calibrate.bond import bond_number_lines
     from demcal.calibrate.campaign import run_campaign
     from demcal.cli._paths import out_dir
-    from demcal.config.campaign import load_campaign
     from demcal.errors import SimulationError
 
     out_dir(out, "--out")
-    for line in bond_number_lines(*load_campaign(campaign)):   # stderr: --json keeps stdout clean
-        typer.echo(line, err=True)
+
+    def bond_numbers(cfg, here) -> None:   # stderr: --json keeps stdout clean
+        for line in bond_number_lines(cfg, here):
+            typer.echo(line, err=True)
+
     try:
-        res = run_campaign(campaign, out, scheduler=scheduler, progress=True)
+        res = run_campaign(campaign, out, scheduler=scheduler, progress=True, on_checked=bond_numbers)
     except SimulationError as exc:   # e.g. a worker process died: resumable, not a user mistake
         typer.echo(f"error: {exc}", err=True)
         raise typer.Exit(1) from None

@@ -50,7 +50,7 @@ class MoistureTarget(StrictModel):
     """AoR–moisture data; the target is the fitted AoR at ``moisture``."""
 
     data: str                           # CSV (docs/moisture.md)
-    moisture: float = Field(ge=0)       # as in the data: fraction (or percent, if the data is)
+    moisture: float                     # a fraction, as in the data; demcal.moisture.check_moisture checks it
     model: Literal["linear", "exponential", "exponential_offset"] | None = None  # None: lowest AIC
     basis: Literal["wet", "dry"] = "wet"
 
@@ -249,11 +249,18 @@ def load_campaign(path: str | Path) -> tuple[CampaignConfig, Path]:
     a bad override or a value the repose model refuses is reported now, not after hours of
     runs).
     """
-    from demcal.scenes.base import get_scene
-
     p = Path(path)
     cfg = validate(CampaignConfig, read_toml(p), str(p))
     here = p.resolve().parent
+    check_campaign(cfg, here)
+    return cfg, here
+
+
+def check_campaign(cfg: CampaignConfig, here: Path) -> None:
+    """The checks of :func:`load_campaign` beyond the schema, on a validated config whose
+    relative paths are taken from the folder ``here``."""
+    from demcal.scenes.base import get_scene
+
     scene = get_scene(cfg.scene)
     settings = scene_settings(cfg)
     responses = scene_responses(cfg)
@@ -274,7 +281,6 @@ def load_campaign(path: str | Path) -> tuple[CampaignConfig, Path]:
         mids = {f.key: _centre(f) for f in cfg.factors}
         for t in cfg.all_targets:
             scene.run_config(settings, here, mids, 0, t.set)
-    return cfg, here
 
 
 def _centre(f: FactorEntry) -> float:

@@ -16,6 +16,7 @@ that say ``_mm`` or ``_deg``. Every user mistake is a one-line :class:`InputErro
 from __future__ import annotations
 
 import copy
+import math
 import tomllib
 from pathlib import Path
 from typing import Literal
