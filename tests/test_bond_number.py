@@ -124,13 +124,16 @@ def test_calibrate_bond_range_by_hand(tmp_path):
 
 def test_calibrate_cli_warns_before_running(tmp_path, monkeypatch):
     import demcal.calibrate.campaign as campaign
+    from demcal.config.campaign import load_campaign
     from demcal.cli import app
     from demcal.errors import SimulationError
 
     calls = []
 
-    def no_dem(*args, **kwargs):   # the warning must come before any DEM run
-        calls.append(args)
+    def no_dem(path, out, **kwargs):   # the warning must come before any DEM run
+        cfg, here = load_campaign(path)
+        kwargs["on_checked"](cfg, here)   # run_campaign calls it once its checks passed
+        calls.append(path)
         raise SimulationError("stopped by the test before running")
 
     monkeypatch.setattr(campaign, "run_campaign", no_dem)
