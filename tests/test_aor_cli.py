@@ -4,27 +4,18 @@ ends with one line on stderr and exit code 2."""
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import imageio.v3 as iio
 import numpy as np
 import pytest
 
 from demcal.aor.synthetic import Scene, gaussian_angle_deg, gaussian_profile, render_photo, save_photo
-from demcal.cli import main
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from cli_helpers import run  # noqa: E402  (tests/cli_helpers.py)
 
 S = 0.3
-
-
-def run(args, capsys, monkeypatch):
-    """Run the console entry point in-process; returns (exit code, stdout, stderr)."""
-    monkeypatch.setattr(sys, "argv", ["demcal", *map(str, args)])
-    code = 0
-    try:
-        main()
-    except SystemExit as exc:
-        code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
-    out = capsys.readouterr()
-    return code, out.out, out.err
 
 
 @pytest.fixture(scope="module")

@@ -14,21 +14,12 @@ import pytest
 
 from demcal.aor.synthetic import (Scene, gaussian_angle_deg, gaussian_profile, render_photo,
                                   save_photo)
-from demcal.cli import main
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from cli_helpers import run  # noqa: E402  (tests/cli_helpers.py)
 
 S = 0.3
 EXAMPLES_DIR = Path(__file__).resolve().parents[1] / "examples" / "photos"
-
-
-def run(args, capsys, monkeypatch):
-    monkeypatch.setattr(sys, "argv", ["demcal", *map(str, args)])
-    code = 0
-    try:
-        main()
-    except SystemExit as exc:
-        code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
-    out = capsys.readouterr()
-    return code, out.out, out.err
 
 
 @pytest.fixture(scope="module")
