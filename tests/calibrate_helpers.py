@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import os
+import signal
 import sys
+import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -139,3 +141,32 @@ def group_processes(pgid: int) -> list[int]:
         if fields[0] != "Z" and int(fields[2]) == pgid:
             pids.append(int(d.name))
     return pids
+
+
+def kill_campaign_after(proc, db: Path, n_done: int = 5, timeout: float = 150.0) -> list[int]:
+    """Wait until the run store ``db`` holds ``n_done`` finished runs (or ``proc`` ends, or
+    ``timeout`` s pass), then SIGKILL the campaign process only. Returns the processes of its
+    group still alive 5 s later; the whole group is killed afterwards either way."""
+    from demcal.calibrate.store import RunStore
+
+    t0 = time.time()
+    try:
+        while time.time() - t0 < timeout and proc.poll() is None:
+            time.sleep(0.2)
+            if db.is_file():
+                with RunStore(db) as st:
+                    if st.count("done") >= n_done:
+                        break
+        if proc.poll() is None:
+            os.kill(proc.pid, signal.SIGKILL)   # the campaign only: its workers must die with it
+        proc.wait()
+        deadline = time.time() + 5
+        while group_processes(proc.pid) and time.time() < deadline:
+            time.sleep(0.1)
+        return group_processes(proc.pid)
+    finally:
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        proc.wait()

@@ -18,7 +18,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from calibrate_helpers import (PYTHON, cli_env, group_processes, surface_true,  # noqa: E402
+from calibrate_helpers import (PYTHON, cli_env, kill_campaign_after, surface_true,  # noqa: E402
                                write_surface_campaign)
 
 from demcal.calibrate.campaign import run_campaign  # noqa: E402
@@ -118,25 +118,7 @@ def test_proposals_are_deterministic_and_resume_after_sigkill(tmp_path, bayes_ru
                             env=cli_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                             start_new_session=True)
     db = out / "runs.sqlite"
-    t0 = time.time()
-    try:
-        while time.time() - t0 < 90 and proc.poll() is None:
-            time.sleep(0.2)
-            if db.is_file():
-                with RunStore(db) as st:
-                    if st.count("done") >= 5:
-                        break
-        os.kill(proc.pid, signal.SIGKILL)          # the campaign process only
-        proc.wait()
-        deadline = time.time() + 5
-        while group_processes(proc.pid) and time.time() < deadline:
-            time.sleep(0.1)
-        left = group_processes(proc.pid)
-    finally:
-        try:
-            os.killpg(proc.pid, signal.SIGKILL)
-        except ProcessLookupError:
-            pass
+    left = kill_campaign_after(proc, db, n_done=5, timeout=90.0)
     assert proc.returncode == -signal.SIGKILL, "the campaign finished before it could be killed"
     assert left == [], f"processes left after kill -9: {left}"
     with RunStore(db) as st:

@@ -16,7 +16,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from calibrate_helpers import (PYTHON, cli_env, group_processes, tiny_campaign_text,  # noqa: E402
+from calibrate_helpers import (PYTHON, cli_env, kill_campaign_after, tiny_campaign_text,  # noqa: E402
                                write_tiny_campaign)
 
 from demcal.calibrate.campaign import run_campaign  # noqa: E402
@@ -77,29 +77,7 @@ def test_resume_after_kill(tmp_path, uninterrupted):
                             env=cli_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                             start_new_session=True)
     db = out / "runs.sqlite"
-    t0 = time.time()
-    done_before: dict = {}
-    try:
-        while time.time() - t0 < 150:
-            time.sleep(0.5)
-            if proc.poll() is not None:
-                break
-            if db.is_file():
-                with RunStore(db) as st:
-                    if st.count("done") >= 5:
-                        break
-        os.kill(proc.pid, signal.SIGKILL)     # the CLI only: its workers must die with it
-        proc.wait()
-        deadline = time.time() + 5
-        while group_processes(proc.pid) and time.time() < deadline:
-            time.sleep(0.1)
-        left = group_processes(proc.pid)
-    finally:
-        try:
-            os.killpg(proc.pid, signal.SIGKILL)
-        except ProcessLookupError:
-            pass
-        proc.wait()
+    left = kill_campaign_after(proc, db, n_done=5, timeout=150.0)
     assert proc.returncode == -signal.SIGKILL, "the campaign finished before it could be killed"
     assert left == [], f"DEM workers left 5 s after kill -9 of the campaign: {left}"
     with RunStore(db) as st:
