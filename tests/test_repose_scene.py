@@ -118,3 +118,22 @@ def test_stop_feed_is_checked():
         build_config(preset="quick", sets=["particles.stop_feed=never"])
     with pytest.raises(InputError, match="rim_fraction"):
         build_config(preset="quick", sets=["particles.rim_fraction=0"])
+
+
+def test_stop_when_settled_false_runs_to_t_end():
+    """The study stops every run at 3 s: with ``run.stop_when_settled = false`` a run that is
+    quiet from the first check still runs to ``t_end`` and records when it became quiet."""
+    from demcal.scenes.repose import simulate_pour
+
+    base = ["particles.count=20", "particles.fill=packed", "run.t_end=0.05",
+            "run.output_every=1000", "run.settled_kinetic_energy=1e3", "run.settled_hold_time=0"]
+    stops = simulate_pour(build_config(preset="quick", sets=base))
+    assert stops.stopped_because == "settled" and stops.simulated_time_s < 0.02
+    full = simulate_pour(build_config(preset="quick", sets=base + ["run.stop_when_settled=false"]))
+    assert full.stopped_because == "t_end"
+    assert full.simulated_time_s == pytest.approx(0.05, abs=full.dt)
+    assert full.settled_since == pytest.approx(stops.settled_since)
+    assert build_config(preset="paper").run.stop_when_settled is False
+    assert build_config(preset="quick").run.stop_when_settled is True
+    with pytest.raises(InputError, match="stop_when_settled"):
+        build_config(preset="quick", sets=["run.stop_when_settled=3"])

@@ -219,7 +219,8 @@ def _se(pcov: np.ndarray, grad: np.ndarray) -> float:
     return math.sqrt(v) if v >= 0 and math.isfinite(v) else math.nan
 
 
-def gaussian_aor(profile: Profile, per_flank: bool = False) -> GaussianAoR:
+def gaussian_aor(profile: Profile, per_flank: bool = False, *,
+                 inside_only: bool = True) -> GaussianAoR:
     """Angle of repose by the Gaussian inflection method (Luo et al. 2018).
 
     Fits ``y = y0 + A/(w sqrt(pi/2)) exp(-2 (x - xc)^2 / w^2)`` by nonlinear least
@@ -233,7 +234,11 @@ def gaussian_aor(profile: Profile, per_flank: bool = False) -> GaussianAoR:
     so the left and right angles, ``arctan(2 H exp(-1/2) / w_side)``, can differ.
 
     Raises :class:`InputError` when the profile is too short, flat, shows no
-    crest between two flanks, or the fit does not converge.
+    crest between two flanks, or the fit does not converge, and (``inside_only``, the
+    default) when the fit puts an inflection point outside the profile: the angle would
+    then be read off the model where there is no data. ``inside_only=False`` returns such
+    a fit, for a caller that diagnoses why a heap is not Gaussian-shaped
+    (:func:`demcal.scenes.repose.measure_heap`).
     """
     x, y = _check_fittable(profile)
     span = float(x[-1] - x[0])
@@ -299,7 +304,7 @@ def gaussian_aor(profile: Profile, per_flank: bool = False) -> GaussianAoR:
                              n_points=int(x.size))
 
     (xl, _), (xr, _) = result.inflection_mm
-    if xl < x[0] or xr > x[-1]:
+    if inside_only and (xl < x[0] or xr > x[-1]):
         raise InputError(
             "Gaussian fit puts an inflection point outside the profile "
             f"({xl:.3g}..{xr:.3g} mm vs {x[0]:.3g}..{x[-1]:.3g} mm): not a heap-shaped profile"

@@ -135,13 +135,16 @@ class RunConfig(StrictModel):
     dt = ``dt_rayleigh_fraction`` × Rayleigh step of the smallest radius. The run stops at
     ``t_end`` or once the mean kinetic energy per particle has stayed below
     ``settled_kinetic_energy`` (J per particle) for ``settled_hold_time`` s, checked every
-    ``check_every`` s, whichever comes first.
+    ``check_every`` s, whichever comes first. With ``stop_when_settled = False`` it runs to
+    ``t_end`` whatever the heap does (the study stops every run at 3 s; the settling
+    check is still made and recorded as ``settled_time_s``).
     """
 
     dt_rayleigh_fraction: float = Field(default=0.1, gt=0, le=1)
     t_end: float = Field(default=3.0, gt=0)
     settled_kinetic_energy: float = Field(default=1e-10, gt=0)
     settled_hold_time: float = Field(default=0.1, ge=0)
+    stop_when_settled: bool = True
     check_every: float = Field(default=0.01, gt=0)
     output_every: float | None = Field(default=0.05, gt=0)
     rolling_model: Literal["A", "C"] = "A"
@@ -243,10 +246,13 @@ class ReposeConfig(StrictModel):
 # Presets: partial tables laid over the model defaults (which are the study's instrument).
 PRESETS: dict[str, dict] = {
     # The study's scale: 1 mm spheres fed at 30 000 /s through a 40 mm outlet 150 mm above the
-    # 150 mm disc until the heap's foot lines half the rim (at most 60 000): the study
-    # photographed complete heaps covering the disc, which 60 000 spheres overflow (a dome
-    # the rim cuts above its inflection points, 13 Dec run). docs/repose.md.
-    "paper": {"particles": {"feed_rate": 30000.0, "stop_feed": "rim"}},
+    # 150 mm disc until spheres at rest line 15 % of the rim (at most 60 000), and 3 s simulated
+    # as in the study (not stopped once settled). Fed until half the rim was lined (16 Dec), the
+    # heap grew past its Gaussian shape into a dome convex down to its foot, which the Gaussian
+    # method refuses; the trajectory's frames show a Gaussian heap while ~22 000 spheres lay on
+    # the disc, which the 15 % rule stops at. docs/repose.md, "The paper preset".
+    "paper": {"particles": {"feed_rate": 30000.0, "stop_feed": "rim", "rim_fraction": 0.15},
+              "run": {"stop_when_settled": False, "output_every": 0.25}},
     # Small and fast, same physics: a 40 mm disc, 1000 spheres fed at 4000 /s through a 20 mm
     # outlet 40 mm above the disc (a 14 mm outlet jams from γ = 0.1 J/m² on); G at the bottom
     # of the range gives the largest Rayleigh step.

@@ -319,6 +319,7 @@ def simulate_pour(cfg: ReposeConfig, out_dir=None, progress: bool = False) -> Po
     particle_steps = 0
     engine_wall = 0.0
     stopped = "t_end"
+    quiet = False        # the settling criterion held at the last check
 
     def frame():
         fx, fv, fw = (np.full((n_all, 3), np.nan) for _ in range(3))
@@ -364,11 +365,13 @@ def simulate_pour(cfg: ReposeConfig, out_dir=None, progress: bool = False) -> Po
                     if placed.all():
                         feed_stop = (sim.time, "all particles fed")
                 feeding = feed_stop is None
-            elif not feeding and step % check_steps == 0 and crit(sim):
-                stopped = "settled"
-                if writer is not None and step % out_steps != 0:
-                    frame()
-                break
+            elif not feeding and step % check_steps == 0:
+                quiet = crit(sim)
+                if quiet and rc.stop_when_settled:
+                    stopped = "settled"
+                    if writer is not None and step % out_steps != 0:
+                        frame()
+                    break
     finally:
         if bar is not None:
             bar.close()
@@ -377,7 +380,7 @@ def simulate_pour(cfg: ReposeConfig, out_dir=None, progress: bool = False) -> Po
     return Pour(position=sim.positions, radius=sim.radii, n_particles=n_all,
                 n_inserted=int(placed.sum()), n_removed=sim.n_removed, steps=sim.step_count, dt=dt,
                 simulated_time_s=sim.time, stopped_because=stopped,
-                settled_since=crit.settled_since if stopped == "settled" else None,
+                settled_since=crit.settled_since if (stopped == "settled" or quiet) else None,
                 engine_wall_time_s=engine_wall, particle_steps=int(particle_steps),
                 engine_runs=1, kinetic_energy_history=[list(h) for h in crit.history],
                 warnings=warn, feed_stopped_s=None if feed_stop is None else feed_stop[0],
@@ -413,6 +416,11 @@ TOWER_HD_DEG = 60.0
 #: A heap the Gaussian refuses (the rim not cutting it) is a tower above this
 #: height/diameter angle (deg), a low dome below it.
 STEEP_HD_DEG = 45.0
+#: A Gaussian heap standing on the disc has its inflection points at e^(-1/2) = 61 % of its
+#: crest height. A fit that puts them below this fraction of the crest has its asymptote
+#: y0 far below the disc (y0 < -0.69 H): it describes the cap of a taller Gaussian, a dome
+#: convex down to its foot, and its "inflection" angle is an extrapolation, not the heap's.
+DOME_INFLECTION_FRACTION = 1.0 / 3.0
 
 
 @dataclass
@@ -425,8 +433,9 @@ class HeapMeasurement:
     (height/diameter above ``TOWER_HD_DEG``, or the Gaussian refuses a heap that the rim
     does not cut and height/diameter is above ``STEEP_HD_DEG``), "dome" (the Gaussian
     refuses a heap the rim does not cut, height/diameter at most ``STEEP_HD_DEG``: no
-    inflection point inside the profile — a few layers left after most spheres ran off,
-    or a dome with a steep edge at the rim),
+    inflection point inside the profile, or the fit's inflection points below
+    ``DOME_INFLECTION_FRACTION`` of the crest: the profile is convex down to its foot — a
+    few layers left after most spheres ran off, or a dome with a steep edge at the rim),
     "flat" or "none" (nothing on the disc). ``edge_mm`` holds the heights
     where the profile ends, left and right (mm).
     """
@@ -440,6 +449,7 @@ class HeapMeasurement:
     fallback: str | None = None
     edge_mm: tuple[float, float] = (math.nan, math.nan)
     note: str | None = None
+    refused_fit: object | None = None  # the best Gaussian of a refused heap (for the figure)
 
 
 def profile_edges(profile, diameter_mm: float) -> tuple[float, float]:
@@ -475,10 +485,15 @@ def measure_heap(centres: np.ndarray, radii: np.ndarray, *, pixel_mm: float = 0.
     d_mm = 2e3 * float(np.median(radii))
     profile = heap_profile(centres, radii, pixel_mm=pixel_mm, azimuths_deg=tuple(azimuths_deg), base_z=0.0)
     try:
-        fit = gaussian_aor(profile, per_flank=per_flank)
+        best = gaussian_aor(profile, per_flank=per_flank, inside_only=False)
         error = None
     except (InputError, RuntimeError, ValueError) as exc:
-        fit, error = None, f"Gaussian fit failed: {exc}"
+        best, error = None, f"Gaussian fit failed: {exc}"
+    refusal = gaussian_refusal(profile, best) if best is not None else None
+    fit = best if refusal is None else None
+    if refusal is not None:
+        error = f"Gaussian fit failed: {refusal}"
+    infl_h = min(y for _, y in best.inflection_mm) if best is not None else math.nan
     try:
         hd = float(height_diameter_aor(profile))
     except (InputError, RuntimeError, ValueError):
@@ -491,10 +506,10 @@ def measure_heap(centres: np.ndarray, radii: np.ndarray, *, pixel_mm: float = 0.
     shape, fallback, note = "heap", None, None
     if fit is None and error is not None and "flat" in error:
         shape = "flat"
-    elif cut and (fit is None or min(edges) >= min(y for _, y in fit.inflection_mm)):
+    elif cut and (fit is None or min(edges) >= infl_h):
         shape, fallback = "truncated_above_inflection", "line_fit"
         infl = ("the Gaussian fit refuses it" if fit is None else
-                f"the fit's inflection points at {min(y for _, y in fit.inflection_mm):.1f} mm")
+                f"the fit's inflection points at {infl_h:.1f} mm")
         error = (f"the disc rim cuts the heap above its inflection points (the profile ends "
                  f"{edges[0]:.1f} mm and {edges[1]:.1f} mm high; {infl}): the Gaussian angle "
                  "is undefined, the line fit is the fallback")
@@ -509,17 +524,46 @@ def measure_heap(centres: np.ndarray, radii: np.ndarray, *, pixel_mm: float = 0.
                 "(height/diameter and line fit recorded)")
     elif fit is None:
         shape = "dome"
+        best_txt = ("" if best is None else
+                    f"; the best Gaussian has its asymptote at y0 = {best.y0:.1f} mm and its "
+                    f"inflection points at x = {best.inflection_mm[0][0]:.1f} and "
+                    f"{best.inflection_mm[1][0]:.1f} mm, {infl_h:.1f} mm high "
+                    f"({infl_h / profile.height_mm:.0%} of the crest; 61 % for a Gaussian "
+                    "heap standing on the disc): the cap of a taller Gaussian")
         note = (f"heap_shape dome: the Gaussian fit refuses a heap the rim does not cut "
                 f"({profile.height_mm / d_mm:.1f} sphere diameters high, height/diameter "
-                f"{hd:.1f}°): no inflection point inside its profile (height/diameter and "
-                "line fit recorded)")
+                f"{hd:.1f}°): no inflection point inside its profile where a Gaussian heap has "
+                f"one, it is convex down to its foot{best_txt} (height/diameter and line fit recorded)")
     try:
         # on a cut heap: what is left of the flanks, from the cut up to 90 % of the height
         line = line_fit_aor(line_profile, height_range=(0.2, 0.9) if fallback else (0.2, 0.8))
     except (InputError, RuntimeError, ValueError):
         line = None
     return HeapMeasurement(profile, fit, hd, error, line, heap_shape=shape, fallback=fallback,
-                           edge_mm=edges, note=note)
+                           edge_mm=edges, note=note,
+                           refused_fit=best if (fit is None and refusal is not None) else None)
+
+
+def gaussian_refusal(profile, fit) -> str | None:
+    """Why a Gaussian fit does not describe a heap standing on the base, or None if it does.
+
+    Refused: an inflection point outside the profile (the angle would be read off the model
+    where there is no heap), or inflection points lower than ``DOME_INFLECTION_FRACTION`` of
+    the crest height (a Gaussian on the base has them at e^(-1/2) = 61 %; lower ones mean an
+    asymptote far below the base, the cap of a taller Gaussian: a dome).
+    """
+    (xl, yl), (xr, yr) = fit.inflection_mm
+    x0, x1 = float(profile.x_mm[0]), float(profile.x_mm[-1])
+    if xl < x0 or xr > x1:
+        return ("Gaussian fit puts an inflection point outside the profile "
+                f"({xl:.3g}..{xr:.3g} mm vs {x0:.3g}..{x1:.3g} mm): not a heap-shaped profile")
+    h = min(yl, yr)
+    if h < DOME_INFLECTION_FRACTION * profile.height_mm:
+        return (f"Gaussian fit puts its inflection points {h:.1f} mm high, "
+                f"{h / profile.height_mm:.0%} of the crest (below "
+                f"{DOME_INFLECTION_FRACTION:.0%}; 61 % for a Gaussian heap on the base): its "
+                f"asymptote y0 = {fit.y0:.1f} mm lies far below the base, not a heap-shaped profile")
+    return None
 
 
 def plot_heap_side(centres: np.ndarray, radii: np.ndarray, measurement: HeapMeasurement, path,
@@ -560,6 +604,12 @@ def plot_heap_side(centres: np.ndarray, radii: np.ndarray, measurement: HeapMeas
             ax.plot(xi + dx, yi + slope * dx, color="k", lw=1, ls="--")
             ax.annotate(f"{ang:.1f}°", (xi, yi), textcoords="offset points",
                         xytext=(sign * 14, 6), ha="center", fontsize=9)
+    refused = measurement.refused_fit
+    if refused is not None and prof is not None:
+        xs = np.linspace(float(prof.x_mm.min()), float(prof.x_mm.max()), 400)
+        (xl, _), (xr, _) = refused.inflection_mm
+        ax.plot(xs, refused.evaluate(xs), color="tab:red", lw=1, ls=":",
+                label=f"best Gaussian (refused), inflections at {xl:.0f} / {xr:.0f} mm")
     line = measurement.line_fit
     if line is not None:
         for (x0s, x1s), (slope, icpt), lab in ((line.left_segment_mm, line.left_line, f"line fit {line.angle_deg:.1f}°"),
@@ -642,7 +692,8 @@ def run_repose(config: ReposeConfig, out_dir, progress: bool = False) -> ReposeR
     np.savez_compressed(out / "final_state.npz", position=centres, radius=radii, on_disc=on_disc,
                         time=pour.simulated_time_s)
     files = {"final_state": "final_state.npz", "heap_side_png": "heap_side.png"}
-    label = f"{cfg.preset or 'custom'} preset, seed {cfg.particles.seed}"
+    label = (f"{cfg.preset or 'custom'} preset, seed {cfg.particles.seed}, "
+             f"t = {pour.simulated_time_s:.2f} s")
     plot_heap_side(centres[on_disc], radii[on_disc], m, out / "heap_side.png",
                    disc_diameter=cfg.disc.diameter, title=label)
     if m.fit is not None:
@@ -710,7 +761,7 @@ def run_repose(config: ReposeConfig, out_dir, progress: bool = False) -> ReposeR
         "n_inserted": pour.n_inserted,
         "feed_stopped_s": pour.feed_stopped_s,
         "feed_stop_reason": pour.feed_stop_reason,
-        "jammed": bool(res.n_in_funnel > 0 and res.stopped_because == "settled"),
+        "jammed": bool(res.n_in_funnel > 0 and res.settled_time_s is not None),
         "steps": res.steps,
         "dt_s": res.dt_s,
         "particle_steps": pour.particle_steps,
