@@ -183,3 +183,35 @@ def test_a_low_flat_topped_heap_is_a_dome():
     m = measure_heap(c, r, disc_diameter=0.04)
     assert m.fit is None and m.heap_shape == "dome" and "no inflection point" in m.note
     assert m.height_diameter_deg < 45.0
+
+
+def test_gaussian_refusal_by_the_height_of_the_inflection_points():
+    """A Gaussian standing on the base has its inflection points at e^(-1/2) = 61 % of its
+    crest; with its asymptote at y0 = -H they are at 2H·0.607 - H = 21 % of the crest
+    height above the base: the cap of a taller Gaussian, refused (below 1/3)."""
+    from demcal.aor import Profile, gaussian_aor
+    from demcal.scenes.repose import DOME_INFLECTION_FRACTION, gaussian_refusal
+
+    x = np.linspace(-60.0, 60.0, 241)
+    for y0, refused in ((0.0, False), (-20.0, True)):          # crest 20 mm above the base
+        H = 20.0 - y0                                           # the Gaussian's own height
+        y = y0 + H * np.exp(-2.0 * x ** 2 / 40.0 ** 2)
+        keep = y >= 0                                           # the base cuts the cap
+        prof = Profile(x[keep], y[keep])
+        fit = gaussian_aor(prof, inside_only=False)
+        (_, yi), _ = fit.inflection_mm
+        assert yi == pytest.approx(y0 + H * math.exp(-0.5), abs=0.05)
+        why = gaussian_refusal(prof, fit)
+        assert (why is not None) == refused
+        if refused:
+            assert yi < DOME_INFLECTION_FRACTION * prof.height_mm and "far below the base" in why
+
+
+def test_a_dome_convex_to_its_foot_is_refused_with_its_best_gaussian():
+    """A paraboloid heap (convex everywhere) on a larger disc: complete, not cut, and still no
+    Gaussian angle; the refused fit is kept for the figure and the note says why."""
+    c, r = sphere_heap(lambda rho: 16.0 * (1.0 - (rho / 30.0) ** 2), 1e-3, 64.0)
+    m = measure_heap(c, r, pixel_mm=0.25, disc_diameter=0.08)
+    assert m.heap_shape == "dome" and m.fit is None and m.fallback is None
+    assert m.refused_fit is not None and "cap of a taller Gaussian" in m.note
+    assert m.line_fit is not None
