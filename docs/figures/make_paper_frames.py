@@ -45,9 +45,10 @@ def main(run: Path) -> None:
         ok = np.isfinite(xs[k][:, 0])
         c, r, v = xs[k][ok], radius[ok], vs[k][ok]
         occ = rim_occupancy(cfg, c, r, v)
+        in_funnel = c[:, 2] > cfg.funnel.outlet_height
         still = (np.linalg.norm(v, axis=1) < STREAM_SPEED) | (c[:, 2] < STREAM_Z)
         c, r = c[still], r[still]
-        on, in_funnel = heap_selection(cfg, c, r)
+        on, _ = heap_selection(cfg, c, r)
         if on.sum() < 100:
             continue
         m = measure_heap(c[on], r[on], disc_diameter=disc)
