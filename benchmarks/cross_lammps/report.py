@@ -28,6 +28,31 @@ METHODS = (("line_fit_deg", "line fit"), ("gaussian_deg", "Gaussian"),
 TARGET_DEG = 2.0
 
 
+def shape_of(position: np.ndarray, radius: np.ndarray, disc_diameter: float) -> dict:
+    """Why the Gaussian method does or does not measure a heap: demcal's ``heap_shape`` on
+    the disc (``disc_diameter``, m), the best Gaussian's asymptote y0 over the crest height and the height of
+    its inflection points (a fraction of the crest: 61 % for a Gaussian on the disc), and
+    where each flank is steepest (mm from the profile's end; the profile smoothed over a
+    sphere diameter)."""
+    from demcal.scenes.repose import measure_heap
+
+    ok = np.all(np.isfinite(position), axis=1) & (position[:, 2] > -2.0 * radius)
+    m = measure_heap(position[ok], radius[ok], pixel_mm=0.5, disc_diameter=disc_diameter)
+    p = m.profile
+    best = m.fit if m.fit is not None else m.refused_fit
+    x, y = p.x_mm, p.y_mm
+    k = max(3, int(round(2e3 * float(np.median(radius)) / 0.5)) | 1)
+    slope = np.gradient(np.convolve(y, np.ones(k) / k, "same"), x)
+    top = int(np.argmax(y))
+    left = float(x[int(np.argmax(slope[:top]))] - x[0]) if top > 0 else math.nan
+    right = float(x[-1] - x[top + int(np.argmin(slope[top:]))])
+    return {"heap_shape": m.heap_shape,
+            "y0_over_crest": best.y0 / p.height_mm if best is not None else math.nan,
+            "inflection_fraction": (min(v for _, v in best.inflection_mm) / p.height_mm
+                                    if best is not None else math.nan),
+            "steepest_from_end_mm": (left, right), "edge_mm": tuple(m.edge_mm)}
+
+
 def load_runs(runs: Path = RUNS) -> list[dict]:
     """Every ``run.json`` under ``runs`` (main runs only: ``lammps_…`` and ``demcal_…``),
     re-measured from ``final.npz`` when it is there."""
@@ -41,6 +66,7 @@ def load_runs(runs: Path = RUNS) -> list[dict]:
         if npz.is_file():
             with np.load(npz) as d:
                 rec["measurement"] = measure(d["position"], d["radius"])
+                rec["shape"] = shape_of(d["position"], d["radius"], rec["spec"]["disc_diameter"])
         out.append(rec)
     return out
 
@@ -102,16 +128,23 @@ def ke_mark(r: dict) -> str:
 
 
 def runs_table(runs: list[dict]) -> str:
-    head = ("| engine | γ | seed | line fit (°) | Gaussian (°) | H/D (°) | on the heap | "
-            "removed | KE at end (J) | wall (s) | load |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    head = ("| engine | γ | seed | line fit (°) | Gaussian (°) | H/D (°) | heap_shape | "
+            "fit's y0 / crest | inflection height / crest | steepest, from the ends (mm) | "
+            "on the heap | removed | KE at end (J) | wall (s) | load |\n"
+            "|---|---:|---:|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|")
     body = []
     for r in sorted(runs, key=lambda r: (r["gamma"], r["engine"], r["seed"])):
         m = r["measurement"]
 
         def f(x):
             return f"{x:.1f}" if x is not None and math.isfinite(x) else "—"
+        sh = r.get("shape") or {}
+        frac = lambda v: f"{v:.2f}" if v is not None and math.isfinite(v) else "—"  # noqa: E731
+        steep = " / ".join(f(v) for v in sh.get("steepest_from_end_mm", (math.nan, math.nan)))
         body.append(f"| {r['engine']} | {r['gamma']:g} | {r['seed']} | {f(m['line_fit_deg'])} | "
-                    f"{f(m['gaussian_deg'])} | {f(m['height_diameter_deg'])} | {m['n_heap']} | "
+                    f"{f(m['gaussian_deg'])} | {f(m['height_diameter_deg'])} | "
+                    f"{sh.get('heap_shape', '—')} | {frac(sh.get('y0_over_crest'))} | "
+                    f"{frac(sh.get('inflection_fraction'))} | {steep} | {m['n_heap']} | "
                     f"{r['n_removed']} | {r['kinetic_energy_end_J']:.2g}{ke_mark(r)} | {r['wall_s']:.0f} | "
                     f"{r['load_end']:.1f} |")
     return "\n".join([head, *body])
