@@ -13,7 +13,8 @@ still a candidate after a rebuild is copied over; a pair that dropped out has, b
 construction, been out of contact for at least the skin and has no history worth keeping.
 
 All loops over particles run in parallel (numba ``prange``) in two passes (count, then
-fill), so no thread ever writes where another does.
+fill; the pair build keeps each particle's partners in a buffer between the two, so it
+searches the cells once), so no thread ever writes where another does.
 """
 
 from __future__ import annotations
@@ -77,6 +78,57 @@ def bin_particles(x, active, lo, cell_size, dims):
     return cell_of, cell_start, items
 
 
+#: Candidates per particle (as first member, j > i) kept by the one-sweep neighbour build
+#: before it falls back to counting first: a sphere has about 6 contacts, and with a
+#: skin of a radius at most about 10 more partners within reach, half of them j > i.
+PAIR_BUFFER = 32
+
+
+@numba.njit(cache=True, inline="always")
+def _cell_partners(i, x, radius, reach, cell_of, cell_start, items, nx, ny, nz, buf, row):
+    """Partners j > i of particle ``i`` within ``reach`` (surface gap), in cell order.
+
+    Writes up to ``buf.shape[1]`` of them into ``buf[row]`` and returns how many there
+    are (possibly more than it wrote: the caller then counts and fills in two sweeps).
+    """
+    c = cell_of[i]
+    cx = c % nx
+    cy = (c // nx) % ny
+    cz = c // (nx * ny)
+    xi0 = x[i, 0]
+    xi1 = x[i, 1]
+    xi2 = x[i, 2]
+    ri = radius[i]
+    cap = buf.shape[1]
+    found = 0
+    for dz in range(-1, 2):
+        zz = cz + dz
+        if zz < 0 or zz >= nz:
+            continue
+        for dy in range(-1, 2):
+            yy = cy + dy
+            if yy < 0 or yy >= ny:
+                continue
+            for dx in range(-1, 2):
+                xx = cx + dx
+                if xx < 0 or xx >= nx:
+                    continue
+                cc = (zz * ny + yy) * nx + xx
+                for q in range(cell_start[cc], cell_start[cc + 1]):
+                    j = items[q]
+                    if j <= i:
+                        continue
+                    d0 = x[j, 0] - xi0
+                    d1 = x[j, 1] - xi1
+                    d2 = x[j, 2] - xi2
+                    cut = ri + radius[j] + reach
+                    if d0 * d0 + d1 * d1 + d2 * d2 < cut * cut:
+                        if found < cap:
+                            buf[row, found] = j
+                        found += 1
+    return found
+
+
 @numba.njit(cache=True, parallel=True, error_model="numpy")
 def build_pairs(x, radius, active, lo, cell_size, dims, reach,
                 old_start, old_j, old_hist):
@@ -84,67 +136,44 @@ def build_pairs(x, radius, active, lo, cell_size, dims, reach,
 
     ``reach`` = largest |δ_c| + skin (m). ``old_start`` (N + 1), ``old_j``, ``old_hist``
     (P_old, N_HISTORY) are the previous list. Returns ``(start, pi, pj, hist)``.
+
+    One sweep over the cells finds each particle's partners into a buffer of
+    :data:`PAIR_BUFFER` per particle; only particles with more partners than that (none
+    in a packing of spheres with a skin below a radius) are swept a second time, after
+    the counts are known. Each particle's partners come in the same order either way.
     """
     n = x.shape[0]
     cell_of, cell_start, items = bin_particles(x, active, lo, cell_size, dims)
     nx, ny, nz = dims[0], dims[1], dims[2]
+    buf = np.empty((n, PAIR_BUFFER), np.int64)
     counts = np.zeros(n + 1, np.int64)
-    for sweep in range(2):
-        if sweep == 1:
-            for i in range(n):
-                counts[i + 1] += counts[i]
-            n_pairs = counts[n]
-            pi = np.empty(n_pairs, np.int64)
-            pj = np.empty(n_pairs, np.int64)
-            hist = np.zeros((n_pairs, old_hist.shape[1]), np.float64)
+    for i in prange(n):
+        if cell_of[i] >= 0:
+            counts[i + 1] = _cell_partners(i, x, radius, reach, cell_of, cell_start, items,
+                                           nx, ny, nz, buf, i)
+    for i in range(n):
+        counts[i + 1] += counts[i]
+    n_pairs = counts[n]
+    pi = np.empty(n_pairs, np.int64)
+    pj = np.empty(n_pairs, np.int64)
+    hist = np.zeros((n_pairs, old_hist.shape[1]), np.float64)
+    for i in prange(n):
+        m = counts[i + 1] - counts[i]
+        if m == 0:
+            continue
+        pos = counts[i]
+        if m > PAIR_BUFFER:           # too many for the buffer: sweep again into place
+            wide = np.empty((1, m), np.int64)
+            _cell_partners(i, x, radius, reach, cell_of, cell_start, items, nx, ny, nz,
+                           wide, 0)
+            for q in range(m):
+                pj[pos + q] = wide[0, q]
         else:
-            pi = np.empty(0, np.int64)
-            pj = np.empty(0, np.int64)
-            hist = np.zeros((0, old_hist.shape[1]), np.float64)
-        for i in prange(n):
-            c = cell_of[i]
-            if c < 0:
-                continue
-            cx = c % nx
-            cy = (c // nx) % ny
-            cz = c // (nx * ny)
-            xi0 = x[i, 0]
-            xi1 = x[i, 1]
-            xi2 = x[i, 2]
-            ri = radius[i]
-            found = 0
-            pos = counts[i] if sweep == 1 else 0
-            for dz in range(-1, 2):
-                zz = cz + dz
-                if zz < 0 or zz >= nz:
-                    continue
-                for dy in range(-1, 2):
-                    yy = cy + dy
-                    if yy < 0 or yy >= ny:
-                        continue
-                    for dx in range(-1, 2):
-                        xx = cx + dx
-                        if xx < 0 or xx >= nx:
-                            continue
-                        cc = (zz * ny + yy) * nx + xx
-                        for q in range(cell_start[cc], cell_start[cc + 1]):
-                            j = items[q]
-                            if j <= i:
-                                continue
-                            d0 = x[j, 0] - xi0
-                            d1 = x[j, 1] - xi1
-                            d2 = x[j, 2] - xi2
-                            cut = ri + radius[j] + reach
-                            if d0 * d0 + d1 * d1 + d2 * d2 < cut * cut:
-                                if sweep == 0:
-                                    found += 1
-                                else:
-                                    pi[pos] = i
-                                    pj[pos] = j
-                                    _carry_history(hist, pos, old_start, old_j, old_hist, i, j)
-                                    pos += 1
-            if sweep == 0:
-                counts[i + 1] = found
+            for q in range(m):
+                pj[pos + q] = buf[i, q]
+        for q in range(m):
+            pi[pos + q] = i
+            _carry_history(hist, pos + q, old_start, old_j, old_hist, i, pj[pos + q])
     return counts, pi, pj, hist
 
 
@@ -165,11 +194,19 @@ def reverse_index(n, pj):
     return rev_start, rev
 
 
+#: A wall element whose bounds span more cells than this is tested by every particle
+#: (through its bounding box) instead of being binned (:func:`bin_wall_elements`).
+GLOBAL_WALL_CELLS = 512
+
+
 @numba.njit(cache=True, error_model="numpy")
 def bin_wall_elements(bounds, margin, lo, cell_size, dims):
     """Cell → wall elements whose bounds, grown by ``margin``, reach into the cell.
 
-    Elements unbounded on some axis (planes) go to a global list instead. Returns
+    Elements unbounded on some axis (planes), and elements whose grown bounds span more
+    than :data:`GLOBAL_WALL_CELLS` cells (a funnel cone, a disc), go to a global list
+    instead: every particle tests those through their bounding box, which is cheaper than
+    binning one element into tens of thousands of cells at every rebuild. Returns
     ``(global_elems, cell_start (ncell + 1), cell_elems)``.
     """
     nx, ny, nz = dims[0], dims[1], dims[2]
@@ -177,16 +214,17 @@ def bin_wall_elements(bounds, margin, lo, cell_size, dims):
     n_el = bounds.shape[0]
     lo_c = np.zeros((n_el, 3), np.int64)
     hi_c = np.full((n_el, 3), -1, np.int64)
-    n_glob = 0
+    is_glob = np.zeros(n_el, np.bool_)
     for e in range(n_el):
         finite = True
         for k in range(6):
             if not np.isfinite(bounds[e, k]):
                 finite = False
         if not finite:
-            n_glob += 1
+            is_glob[e] = True
             continue
         empty = False
+        span = 1
         for k in range(3):
             a = int(np.floor((bounds[e, k] - margin - lo[k]) / cell_size))
             b = int(np.floor((bounds[e, k + 3] + margin - lo[k]) / cell_size))
@@ -194,10 +232,18 @@ def bin_wall_elements(bounds, margin, lo, cell_size, dims):
             b = min(b, dims[k] - 1)
             if a > b:
                 empty = True
+            else:
+                span *= b - a + 1
             lo_c[e, k] = a
             hi_c[e, k] = b
         if empty:          # nowhere near any particle
             hi_c[e, 0] = -1
+        elif span > GLOBAL_WALL_CELLS:
+            is_glob[e] = True
+    n_glob = 0
+    for e in range(n_el):
+        if is_glob[e]:
+            n_glob += 1
     glob = np.empty(n_glob, np.int64)
     counts = np.zeros(ncell + 1, np.int64)
     g = 0
@@ -211,11 +257,7 @@ def bin_wall_elements(bounds, margin, lo, cell_size, dims):
             items = np.empty(0, np.int64)
             fill = np.empty(0, np.int64)
         for e in range(n_el):
-            finite = True
-            for k in range(6):
-                if not np.isfinite(bounds[e, k]):
-                    finite = False
-            if not finite:
+            if is_glob[e]:
                 if sweep == 0:
                     glob[g] = e
                     g += 1
@@ -309,21 +351,45 @@ def build_wall_pairs(x, radius, active, kind, params, bounds, reach,
     return counts, elem, hist
 
 
+@numba.njit(cache=True)
+def active_bounds(x, active):
+    """``(lo (3), hi (3), count)``: bounding box of the active particles' centres."""
+    lo = np.full(3, np.inf)
+    hi = np.full(3, -np.inf)
+    count = 0
+    for i in range(x.shape[0]):
+        if active[i]:
+            count += 1
+            for k in range(3):
+                lo[k] = min(lo[k], x[i, k])
+                hi[k] = max(hi[k], x[i, k])
+    return lo, hi, count
+
+
+#: The cell grid may hold this many cells whatever the particle count: a pour spreads few
+#: particles over a tall, mostly empty box (funnel, falling stream, heap), and a grid
+#: capped at a few cells per particle then has cells several cut-offs wide, each holding
+#: tens of candidates (the neighbour build was most of a pour's time). 2^20 cells cost
+#: 8 MB and about a millisecond per rebuild to bin.
+MIN_GRID_CELLS = 1 << 20
+
+
 def grid_for(x: np.ndarray, active: np.ndarray, cell_min: float, max_cells: int):
     """Cell grid over the active particles' bounding box: ``(lo, cell_size, dims)``.
 
     The cell is at least ``cell_min`` (the largest pair cut-off) and grown so that the
-    grid has at most ``max_cells`` cells (particles scattered far apart).
+    grid has at most ``max(max_cells, MIN_GRID_CELLS)`` cells (particles scattered far
+    apart).
     """
-    pts = x[active]
-    if len(pts) == 0:
+    lo, hi, count = active_bounds(x, active)
+    if count == 0:
         return np.zeros(3), float(cell_min), np.ones(3, np.int64)
-    lo = pts.min(axis=0)
-    span = np.maximum(pts.max(axis=0) - lo, 0.0)
+    span = np.maximum(hi - lo, 0.0)
     size = float(cell_min)
+    cap = max(int(max_cells), MIN_GRID_CELLS)
     while True:
         dims = np.maximum(np.floor(span / size).astype(np.int64) + 1, 1)
-        if int(np.prod(dims)) <= max_cells:
+        if int(np.prod(dims)) <= cap:
             break
         size *= 1.26
     return lo.astype(np.float64), size, dims.astype(np.int64)

@@ -21,7 +21,7 @@ import math
 import time as _time
 import warnings
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numba
@@ -51,6 +51,11 @@ _PARTICLE_ARRAYS = ("_x", "_v", "_w", "_acc", "_alpha", "_radius", "_mass", "_in
                     "_mat", "_fixed", "_active", "_ids")
 #: Below this many particles the kernels run on one thread (parallel start-up costs more).
 PARALLEL_MIN_PARTICLES = 4000
+#: The phases of a step whose wall time :attr:`Simulation.timings` accumulates: the pair
+#: loop, the per-particle gather (walls and the fused kick/drift included), the separate
+#: drift of an observed step, the neighbour rebuild (cell sort and wall candidates
+#: included) and :meth:`Simulation.insert`.
+PHASES = ("pair_forces", "gather", "drift", "rebuild", "insert")
 
 
 @dataclass
@@ -80,6 +85,9 @@ class RunResult:
     stopped_because: str                     # "t_end" or "stop_when"
     n_particles: int
     n_removed: int
+    #: This run's wall time split by phase, s (see :data:`PHASES`); "other" is the rest
+    #: (the Python step loop, output, checkpoints, progress, ``stop_when``).
+    timings_s: dict[str, float] = field(default_factory=dict)
 
 
 def _vec_array(a, n: int, what: str) -> np.ndarray:
@@ -368,6 +376,8 @@ class Simulation:
         self._whist = np.zeros((0, self.registry.n_history))
         self._x_ref = self._x.copy()
         self._pending = None          # drift results of a fused step not yet taken
+        #: Wall time spent in each of :data:`PHASES` since this object was made, s.
+        self.timings = dict.fromkeys(PHASES, 0.0)
 
     def _update_reach(self) -> None:
         """Pair reach and cell size from the largest radius in the run.
@@ -494,17 +504,23 @@ class Simulation:
         dt_hist = 0.0 if first else self.dt
         kick = 0.0 if first else 0.5 * self.dt
         k = self._kernels
+        t0 = _time.perf_counter()
         k.pair_forces(self._x, self._v, self._w, self._radius, self._mass, self._inertia,
                       self._mat, self._table, self._pi, self._pj, self._pre, self._hist,
                       self._pf, self._pc, self._pm, self._pa, self._models, dt_hist)
+        t1 = _time.perf_counter()
         wa = self._wa
-        return k.gather(
+        stats = k.gather(
             self._x, self._v, self._w, self._acc, self._alpha, self._radius, self._mass,
             self._inertia, self._mat, self._fixed, self._active, self._table, self.gravity,
             self._start, self._rev_start, self._rev, self._pf, self._pc, self._pm, self._pa,
             self._wstart, self._welem, self._whist, wa.kind, wa.params, wa.material, wa.wall,
             self._models, self.dt if not first else 0.0, kick,
             drift_next, self._x_ref, self._domain_lo, self._domain_hi)
+        t2 = _time.perf_counter()
+        self.timings["pair_forces"] += t1 - t0
+        self.timings["gather"] += t2 - t1
+        return stats
 
     def _blowup(self, what: str) -> SimulationError:
         m = self.materials[int(self._mat[0])]
@@ -527,9 +543,11 @@ class Simulation:
             d2, v2, n_bad, n_out = self._pending
             self._pending = None
         else:
+            t0 = _time.perf_counter()
             d2, v2, n_bad, n_out = drift(self._x, self._v, self._w, self._acc, self._alpha,
                                          self._x_ref, self._fixed, self._active, self.dt,
                                          self._domain_lo, self._domain_hi)
+            self.timings["drift"] += _time.perf_counter() - t0
         self.step_count += 1
         if n_bad:
             raise self._blowup(f"{n_bad} particle(s) with non-finite position or velocity")
@@ -541,7 +559,9 @@ class Simulation:
             self._remove_outside()
             rebuild = True
         if rebuild:
+            t0 = _time.perf_counter()
             self._rebuild()
+            self.timings["rebuild"] += _time.perf_counter() - t0
         stats = self._forces(drift_next=fuse_next)
         if fuse_next:
             self._pending = stats
@@ -583,6 +603,15 @@ class Simulation:
         """
         if self._pending is not None:
             raise RuntimeError("insert() between the halves of a fused step")
+        t0 = _time.perf_counter()
+        try:
+            return self._insert(position, radius, material, velocity, angular_velocity,
+                                on_overlap)
+        finally:
+            self.timings["insert"] += _time.perf_counter() - t0
+
+    def _insert(self, position, radius, material, velocity, angular_velocity,
+                on_overlap) -> np.ndarray:
         if on_overlap not in ("error", "skip"):
             raise InputError(f"on_overlap must be 'error' or 'skip', got {on_overlap!r}")
         pos = np.array(position, dtype=np.float64)
@@ -778,6 +807,7 @@ class Simulation:
         more, else 1, since starting a parallel loop costs more than a small system's step).
         """
         t0_wall = _time.perf_counter()
+        timings0 = dict(self.timings)
         threads_ctx = self._threads(threads)
         threads_ctx.__enter__()
         n_end = int(math.ceil(t_end / self.dt - 1e-9))
@@ -829,9 +859,13 @@ class Simulation:
                 bar.close()
             if writer is not None:
                 writer.close()
+        wall = _time.perf_counter() - t0_wall
+        split = {k: self.timings[k] - timings0[k] for k in PHASES}
+        split["other"] = max(wall - sum(split.values()), 0.0)
         result = RunResult(steps=self.step_count - n_start, simulated_time_s=self.time,
-                           wall_time_s=_time.perf_counter() - t0_wall, stopped_because=stopped,
-                           n_particles=self.n_particles, n_removed=self.n_removed)
+                           wall_time_s=wall, stopped_because=stopped,
+                           n_particles=self.n_particles, n_removed=self.n_removed,
+                           timings_s=split)
         if out_path is not None:
             info = asdict(result)
             info.update(dt=self.dt, rolling_model=self.rolling_model,

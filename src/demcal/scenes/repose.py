@@ -227,6 +227,8 @@ class Pour:
     warnings: list
     feed_stopped_s: float | None = None    # when the factory stopped feeding
     feed_stop_reason: str | None = None
+    #: the engine's wall time by phase (Simulation.timings, insertion included), s
+    engine_profile_s: dict = field(default_factory=dict)
 
 
 class _PourProgress:
@@ -381,7 +383,8 @@ def simulate_pour(cfg: ReposeConfig, out_dir=None, progress: bool = False) -> Po
                 engine_wall_time_s=engine_wall, particle_steps=int(particle_steps),
                 engine_runs=1, kinetic_energy_history=[list(h) for h in crit.history],
                 warnings=warn, feed_stopped_s=None if feed_stop is None else feed_stop[0],
-                feed_stop_reason=None if feed_stop is None else feed_stop[1])
+                feed_stop_reason=None if feed_stop is None else feed_stop[1],
+                engine_profile_s=dict(sim.timings))
 
 
 # ---------------------------------------------------------------------------- measuring
@@ -717,6 +720,7 @@ def run_repose(config: ReposeConfig, out_dir, progress: bool = False) -> ReposeR
         "particle_steps_per_s": (pour.particle_steps / pour.engine_wall_time_s
                                  if pour.engine_wall_time_s > 0 else None),
         "engine_wall_time_s": pour.engine_wall_time_s,
+        "engine_profile_s": pour.engine_profile_s,
         "engine_runs": pour.engine_runs,
         "seed": res.seed,
         "rolling_model": cfg.contact_model().rolling,
