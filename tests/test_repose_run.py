@@ -90,7 +90,8 @@ def test_same_seed_identical(quick_run):
 
 
 def test_other_seed_within_3_degrees(quick_run):
-    # measured (one engine run per pour, 16 Dec): seeds 1-3: 47.7°, 45.2°, 47.7° (docs/repose.md);
+    # measured (one engine run per pour, 16 Dec 09:27): seeds 1-6: 48.0°, 45.9°, 45.9°, 44.6°, 45.6°,
+    # 49.5° (sd 1.8°, docs/repose.md "Tests and benchmark"): a 2° bound would not be honest;
     # the restart-per-batch pour gave 45.0°, 46.5°, 42.0°
     a, _ = quick_run("base")
     b, _ = quick_run("seed2", ["particles.seed=2"])
