@@ -50,10 +50,16 @@ def test_quick_settles_with_a_good_fit(quick_run):
     assert res.settled_time_s is not None and res.settled_time_s < res.simulated_time_s
     assert res.simulated_time_s < 3.0
     assert res.n_in_funnel == 0
-    # all inserted; everything not on the disc fell off it (a sphere or two may rest elsewhere)
+    # all inserted; what did not fall off lies on the disc (at the rim at most two radii out):
+    # the heap, and a few strays at its foot that touch no heap sphere (13 of 889 on 16 Dec)
     rec = json.loads((out / "result.json").read_text())
     assert rec["n_inserted"] == res.n_particles
-    assert res.n_heap + res.n_removed >= 0.99 * res.n_particles
+    final = np.load(out / "final_state.npz")
+    x, r = final["position"], final["radius"]
+    assert len(r) == res.n_particles - res.n_removed
+    assert np.all(np.hypot(x[:, 0], x[:, 1]) < 0.02 + 2 * r) and np.all(x[:, 2] > -2 * r)
+    assert np.all(x[:, 2] < 0.04)                      # nothing left at the outlet or above
+    assert res.n_heap >= 0.97 * len(r)
     assert res.n_removed > 0  # spheres that fall past the rim leave the run and are counted
     assert math.isfinite(res.angle_deg) and 15.0 < res.angle_deg < 60.0
     assert res.r_squared > 0.95
