@@ -78,6 +78,7 @@ def test_result_json_and_files(quick_run):
     assert rec["seed"] == 1 and rec["code_version"]
     assert rec["config"]["particle_particle"]["surface_energy"] == 0.05
     assert rec["engine_runs"] == 1 and rec["heap_shape"] == "heap" and rec["fallback"] is None
+    assert rec["refused_fit"] is None and rec["fit"]["w"] > 0
     for f in ("heap_side.png", "profile_fit.png", "final_state.npz", "trajectory.npz"):
         assert (out / f).is_file(), f
     assert any((out / "vtk").iterdir())
@@ -109,8 +110,12 @@ def test_other_seed_within_3_degrees(quick_run):
 @pytest.mark.parametrize("factor", list(LOWERED))
 def test_aor_rises_with_factor(quick_run, factor):
     high, _ = quick_run("base")
-    low, _ = quick_run(f"low_{factor}", [LOWERED[factor]])
+    low, low_out = quick_run(f"low_{factor}", [LOWERED[factor]])
     assert low.stopped_because == "settled"
+    rec = json.loads((low_out / "result.json").read_text())
+    if rec["heap_shape"] == "dome":       # refused: the best Gaussian is kept and says why
+        assert rec["fit"] is None and rec["refused_fit"]["w"] > 0
+        assert len(rec["refused_fit"]["inflection_mm"]) == 2
     # the lowered runs leave low, flat-topped heaps on which the Gaussian fit may refuse
     # (inflection points outside the profile); height/diameter measures every heap
     assert high.height_diameter_deg > low.height_diameter_deg + 5.0, (

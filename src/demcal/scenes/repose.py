@@ -758,6 +758,10 @@ def run_repose(config: ReposeConfig, out_dir, progress: bool = False) -> ReposeR
         "bond_number": res.bond_number,
         "fit": ({"y0": fit.y0, "A": fit.A, "xc": fit.xc, "w": fit.w, "stderr": dict(fit.stderr)}
                 if fit else None),
+        # the best Gaussian of a heap whose fit was refused (its y0 and inflection points say why)
+        "refused_fit": ({"y0": rf.y0, "A": rf.A, "xc": rf.xc, "w": rf.w,
+                         "inflection_mm": [list(p) for p in rf.inflection_mm]}
+                        if (rf := m.refused_fit) is not None else None),
         "n_heap": res.n_heap,
         "n_removed": res.n_removed,
         "n_in_funnel": res.n_in_funnel,
