@@ -340,10 +340,15 @@ def gather(x, v, w, acc, alpha, radius, mass, inertia, mat, fixed, active, table
 
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")
-def pair_prepare(pi, pj, radius, mat, table, models):
-    """Per candidate pair: the normal model's constant and its reach (m), at rebuilds."""
-    pre = np.zeros((pi.shape[0], 2))
+def pair_prepare(pi, pj, radius, mat, table, models, pre):
+    """Per candidate pair: the normal model's constant and its reach (m), at rebuilds.
+
+    Fills, in place, the rows of ``pre`` (P, 2) that hold NaN (pairs new to the list; the
+    neighbour build carries the others over) and returns it.
+    """
     for k in prange(pi.shape[0]):
+        if pre[k, 1] == pre[k, 1]:      # carried over (not NaN)
+            continue
         i = pi[k]
         j = pj[k]
         r_eff = radius[i] * radius[j] / (radius[i] + radius[j])

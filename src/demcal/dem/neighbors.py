@@ -78,50 +78,56 @@ def bin_particles(x, active, lo, cell_size, dims):
     return cell_of, cell_start, items
 
 
-#: Candidates per particle (as first member, j > i) kept by the one-sweep neighbour build
-#: before it falls back to counting first: a sphere has about 6 contacts, and with a
-#: skin of a radius at most about 10 more partners within reach, half of them j > i.
+#: Partners per particle kept by the neighbour search's buffer before it searches that
+#: particle again into a list of its own: a sphere has about 6 contacts and, with a skin
+#: of a radius, at most about 10 more partners within reach; the half stencil finds about
+#: half of them.
 PAIR_BUFFER = 32
 
 
 @numba.njit(cache=True, inline="always")
-def _cell_partners(i, x, radius, reach, cell_of, cell_start, items, nx, ny, nz, buf, row):
-    """Partners j > i of particle ``i`` within ``reach`` (surface gap), in cell order.
+def _half_partners(p, x, radius, reach, cell_of, cell_start, items, rank, nx, ny, nz, buf,
+                   row):
+    """Partners of particle ``p`` within ``reach`` (surface gap) in its half stencil.
 
-    Writes up to ``buf.shape[1]`` of them into ``buf[row]`` and returns how many there
-    are (possibly more than it wrote: the caller then counts and fills in two sweeps).
+    The half stencil is p's own cell, where only particles after p in the cell's list
+    count, and the 13 neighbouring cells that come after p's cell in the grid order: every
+    pair of particles within one cell of each other is found exactly once, from one of
+    its two members. Writes up to ``buf.shape[1]`` partners into ``buf[row]`` and returns
+    how many there are (possibly more than it wrote).
     """
-    c = cell_of[i]
+    c = cell_of[p]
     cx = c % nx
     cy = (c // nx) % ny
     cz = c // (nx * ny)
-    xi0 = x[i, 0]
-    xi1 = x[i, 1]
-    xi2 = x[i, 2]
-    ri = radius[i]
+    xp0 = x[p, 0]
+    xp1 = x[p, 1]
+    xp2 = x[p, 2]
+    rp = radius[p]
     cap = buf.shape[1]
     found = 0
-    for dz in range(-1, 2):
+    for dz in range(0, 2):
         zz = cz + dz
-        if zz < 0 or zz >= nz:
+        if zz >= nz:
             continue
-        for dy in range(-1, 2):
+        for dy in range(-1 if dz > 0 else 0, 2):
             yy = cy + dy
             if yy < 0 or yy >= ny:
                 continue
-            for dx in range(-1, 2):
+            for dx in range(-1 if (dz > 0 or dy > 0) else 0, 2):
                 xx = cx + dx
                 if xx < 0 or xx >= nx:
                     continue
                 cc = (zz * ny + yy) * nx + xx
-                for q in range(cell_start[cc], cell_start[cc + 1]):
+                first = cell_start[cc]
+                if cc == c:
+                    first = rank[p] + 1
+                for q in range(first, cell_start[cc + 1]):
                     j = items[q]
-                    if j <= i:
-                        continue
-                    d0 = x[j, 0] - xi0
-                    d1 = x[j, 1] - xi1
-                    d2 = x[j, 2] - xi2
-                    cut = ri + radius[j] + reach
+                    d0 = x[j, 0] - xp0
+                    d1 = x[j, 1] - xp1
+                    d2 = x[j, 2] - xp2
+                    cut = rp + radius[j] + reach
                     if d0 * d0 + d1 * d1 + d2 * d2 < cut * cut:
                         if found < cap:
                             buf[row, found] = j
@@ -129,52 +135,87 @@ def _cell_partners(i, x, radius, reach, cell_of, cell_start, items, nx, ny, nz, 
     return found
 
 
+@numba.njit(cache=True, inline="always")
+def _carry_pair(hist, pre, pos, old_start, old_j, old_hist, old_pre, i, j):
+    """Copy the old list's history and per-pair constants of pair (i, j) into row ``pos``.
+
+    A new pair keeps a zero history and NaN constants (for ``pair_prepare`` to fill).
+    """
+    for k in range(old_start[i], old_start[i + 1]):
+        if old_j[k] == j:
+            for h in range(old_hist.shape[1]):
+                hist[pos, h] = old_hist[k, h]
+            for h in range(old_pre.shape[1]):
+                pre[pos, h] = old_pre[k, h]
+            return
+    for h in range(pre.shape[1]):
+        pre[pos, h] = np.nan
+
+
 @numba.njit(cache=True, parallel=True, error_model="numpy")
 def build_pairs(x, radius, active, lo, cell_size, dims, reach,
-                old_start, old_j, old_hist):
+                old_start, old_j, old_hist, old_pre):
     """Half list of candidate pairs (i < j, surface gap < ``reach``) and carried history.
 
     ``reach`` = largest |δ_c| + skin (m). ``old_start`` (N + 1), ``old_j``, ``old_hist``
-    (P_old, N_HISTORY) are the previous list. Returns ``(start, pi, pj, hist)``.
+    (P_old, N_HISTORY) and ``old_pre`` (P_old, 2) are the previous list. Returns
+    ``(start, pi, pj, hist, pre)``: the new list in CSR form by i, each pair's history and
+    per-pair constants carried over, NaN constants for new pairs.
 
-    One sweep over the cells finds each particle's partners into a buffer of
-    :data:`PAIR_BUFFER` per particle; only particles with more partners than that (none
-    in a packing of spheres with a skin below a radius) are swept a second time, after
-    the counts are known. Each particle's partners come in the same order either way.
+    Each particle searches its half stencil (:func:`_half_partners`, in parallel) into a
+    buffer of :data:`PAIR_BUFFER` partners; a serial pass files every pair under its
+    smaller index (a particle with more partners than the buffer holds is searched again
+    there), and a parallel pass carries the history. The order within a particle's list
+    is fixed by the particle order alone, whatever the thread count.
     """
     n = x.shape[0]
     cell_of, cell_start, items = bin_particles(x, active, lo, cell_size, dims)
     nx, ny, nz = dims[0], dims[1], dims[2]
+    rank = np.empty(n, np.int64)
+    for q in range(items.shape[0]):
+        rank[items[q]] = q
     buf = np.empty((n, PAIR_BUFFER), np.int64)
+    found = np.zeros(n, np.int64)
+    for p in prange(n):
+        if cell_of[p] >= 0:
+            found[p] = _half_partners(p, x, radius, reach, cell_of, cell_start, items, rank,
+                                      nx, ny, nz, buf, p)
+    # file each pair under its smaller index (serial: rows are written by many searches)
     counts = np.zeros(n + 1, np.int64)
-    for i in prange(n):
-        if cell_of[i] >= 0:
-            counts[i + 1] = _cell_partners(i, x, radius, reach, cell_of, cell_start, items,
-                                           nx, ny, nz, buf, i)
+    wide = np.empty((1, 0), np.int64)
+    for p in range(n):
+        m = found[p]
+        if m > PAIR_BUFFER:
+            wide = np.empty((1, m), np.int64)
+            _half_partners(p, x, radius, reach, cell_of, cell_start, items, rank,
+                           nx, ny, nz, wide, 0)
+        for q in range(m):
+            j = buf[p, q] if m <= PAIR_BUFFER else wide[0, q]
+            counts[min(p, j) + 1] += 1
     for i in range(n):
         counts[i + 1] += counts[i]
     n_pairs = counts[n]
     pi = np.empty(n_pairs, np.int64)
     pj = np.empty(n_pairs, np.int64)
-    hist = np.zeros((n_pairs, old_hist.shape[1]), np.float64)
-    for i in prange(n):
-        m = counts[i + 1] - counts[i]
-        if m == 0:
-            continue
-        pos = counts[i]
-        if m > PAIR_BUFFER:           # too many for the buffer: sweep again into place
+    fill = counts[:n].copy()
+    for p in range(n):
+        m = found[p]
+        if m > PAIR_BUFFER:
             wide = np.empty((1, m), np.int64)
-            _cell_partners(i, x, radius, reach, cell_of, cell_start, items, nx, ny, nz,
-                           wide, 0)
-            for q in range(m):
-                pj[pos + q] = wide[0, q]
-        else:
-            for q in range(m):
-                pj[pos + q] = buf[i, q]
+            _half_partners(p, x, radius, reach, cell_of, cell_start, items, rank,
+                           nx, ny, nz, wide, 0)
         for q in range(m):
-            pi[pos + q] = i
-            _carry_history(hist, pos + q, old_start, old_j, old_hist, i, pj[pos + q])
-    return counts, pi, pj, hist
+            j = buf[p, q] if m <= PAIR_BUFFER else wide[0, q]
+            i = min(p, j)
+            pi[fill[i]] = i
+            pj[fill[i]] = max(p, j)
+            fill[i] += 1
+    hist = np.zeros((n_pairs, old_hist.shape[1]), np.float64)
+    pre = np.empty((n_pairs, old_pre.shape[1]), np.float64)
+    for i in prange(n):
+        for pos in range(counts[i], counts[i + 1]):
+            _carry_pair(hist, pre, pos, old_start, old_j, old_hist, old_pre, i, pj[pos])
+    return counts, pi, pj, hist, pre
 
 
 @numba.njit(cache=True)

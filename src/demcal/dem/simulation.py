@@ -371,6 +371,7 @@ class Simulation:
         self._pi = np.zeros(0, np.int64)
         self._pj = np.zeros(0, np.int64)
         self._hist = np.zeros((0, self.registry.n_history))
+        self._pre = np.zeros((0, 2))
         self._wstart = np.zeros(n + 1, np.int64)
         self._welem = np.zeros(0, np.int64)
         self._whist = np.zeros((0, self.registry.n_history))
@@ -470,6 +471,7 @@ class Simulation:
         hist[swap] *= self._hist_flip
         order = np.lexsort((b, a))
         self._pi, self._pj, self._hist = a[order], b[order], hist[order]
+        self._pre = self._pre[order]
         self._start = np.concatenate(([0], np.cumsum(np.bincount(self._pi, minlength=n))))
         # wall pairs: CSR by owner particle
         owner = inv[np.repeat(np.arange(n), np.diff(self._wstart))]
@@ -482,12 +484,13 @@ class Simulation:
                                   max(64, 4 * self._x.shape[0]))
         if self.cell_order and self.n_rebuilds % SORT_EVERY == 0:
             self._sort_particles(lo, size, dims)
-        start, pi, pj, hist = build_pairs(self._x, self._radius, self._active, lo, size, dims,
-                                          self._reach, self._start, self._pj, self._hist)
+        start, pi, pj, hist, pre = build_pairs(self._x, self._radius, self._active, lo, size,
+                                               dims, self._reach, self._start, self._pj,
+                                               self._hist, self._pre)
         self._start, self._pi, self._pj, self._hist = start, pi, pj, hist
         self._rev_start, self._rev = reverse_index(self._x.shape[0], pj)
         self._pre = self._kernels.pair_prepare(pi, pj, self._radius, self._mat, self._table,
-                                               self._models)
+                                               self._models, pre)
         p = len(pi)
         self._pf = np.zeros((p, 3))
         self._pc = np.zeros((p, 3))
@@ -959,7 +962,8 @@ class Simulation:
         self._rev_start, self._rev = reverse_index(self._x.shape[0], self._pj)
         with self._threads(None):
             self._pre = self._kernels.pair_prepare(self._pi, self._pj, self._radius, self._mat,
-                                                   self._table, self._models)
+                                                   self._table, self._models,
+                                                   np.full((len(self._pi), 2), np.nan))
         p = len(self._pi)
         self._pf = np.zeros((p, 3))
         self._pc = np.zeros((p, 3))
