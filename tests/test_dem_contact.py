@@ -184,3 +184,17 @@ def test_hanging_sphere_falls_above_largest_tension():
     z0, z1, attached = _hanging(1.1, "max_tension")
     assert not attached
     assert z0 - z1 > 1e-3     # well on its way down
+
+
+def test_fast_reduced_radius_matches_the_closed_form():
+    # the pair loop's α(Δ) (table start + two Newton steps) against the closed form, over
+    # the table, its edges and the closed-form fallback beyond it
+    from demcal.dem.contact import ALPHA_TABLE_LO, ALPHA_TABLE_STEP, jkr_reduced_radius_fast
+
+    hi = ALPHA_TABLE_LO + 4090 * ALPHA_TABLE_STEP
+    deltas = np.concatenate([np.linspace(-1.186, 45.0, 20001),
+                             ALPHA_TABLE_LO + ALPHA_TABLE_STEP * np.arange(4091),
+                             [ALPHA_TABLE_LO - 1e-12, hi - 1e-12, hi, hi + 1e-12],
+                             np.logspace(1, 10, 50)])
+    for big in deltas:
+        assert jkr_reduced_radius_fast(big) == pytest.approx(jkr_reduced_radius(big), rel=4e-15)

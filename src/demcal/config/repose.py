@@ -135,10 +135,14 @@ class RunConfig(StrictModel):
     dt = ``dt_rayleigh_fraction`` × Rayleigh step of the smallest radius. The run stops at
     ``t_end`` or once the mean kinetic energy per particle has stayed below
     ``settled_kinetic_energy`` (J per particle) for ``settled_hold_time`` s, checked every
-    ``check_every`` s, whichever comes first.
+    ``check_every`` s, whichever comes first. ``skin_fraction`` is the neighbour-list
+    skin in units of the smallest radius: the list is rebuilt whenever a sphere has moved
+    half of it, so a larger skin means fewer rebuilds while spheres fall fast, at the cost
+    of more candidate pairs in the heap (docs/engine.md, "Speed").
     """
 
     dt_rayleigh_fraction: float = Field(default=0.1, gt=0, le=1)
+    skin_fraction: float = Field(default=0.25, gt=0, le=2)
     t_end: float = Field(default=3.0, gt=0)
     settled_kinetic_energy: float = Field(default=1e-10, gt=0)
     settled_hold_time: float = Field(default=0.1, ge=0)

@@ -23,6 +23,7 @@ from __future__ import annotations
 import math
 
 import numba
+import numpy as np
 
 #: Reduced cut-off contact radius α_c = [(9/2)(3/4 - 1/√2)]^{1/3}; a_c = L α_c.
 ALPHA_CUTOFF = (4.5 * (0.75 - 1.0 / math.sqrt(2.0))) ** (1.0 / 3.0)
@@ -82,6 +83,41 @@ def jkr_reduced_radius(big_delta: float) -> float:
     return 0.5 * (s + math.sqrt(arg))
 
 
+#: α(Δ) tabulated by the closed form on a uniform grid (:data:`ALPHA_TABLE_LO`, step
+#: :data:`ALPHA_TABLE_STEP`): the start of the Newton iteration of
+#: :func:`jkr_reduced_radius_fast`. Below -0.9 the curve nears its end (Δ ≈ -1.19, where
+#: dΔ/dα = 0 and Newton slows) and beyond the table the closed form is used.
+ALPHA_TABLE_LO = -0.9
+ALPHA_TABLE_STEP = 0.01
+ALPHA_TABLE = np.array([jkr_reduced_radius.py_func(ALPHA_TABLE_LO + k * ALPHA_TABLE_STEP)
+                        for k in range(4091)])          # up to Δ = 40
+_ALPHA_INV_STEP = 1.0 / ALPHA_TABLE_STEP
+
+
+@numba.njit(cache=True, inline="always")
+def jkr_reduced_radius_fast(big_delta: float) -> float:
+    """:func:`jkr_reduced_radius` without its cube root and chain of roots and divisions.
+
+    Two Newton steps on the quartic g(α) = α⁴ - 2Δα² - 4α + Δ² from the linear
+    interpolation of :data:`ALPHA_TABLE` (start within ~1e-4, so the result is within a
+    few ulp of the root: quadratic convergence), the closed form outside the table. A
+    function of Δ alone, so a force depends on the overlap only, as before; about a third
+    of the cost of the closed form inside the pair loop.
+    """
+    x = (big_delta - ALPHA_TABLE_LO) * _ALPHA_INV_STEP
+    if not (x >= 0.0 and x < ALPHA_TABLE.shape[0] - 1):
+        return jkr_reduced_radius(big_delta)
+    k = int(x)
+    t = x - k
+    a = ALPHA_TABLE[k] + t * (ALPHA_TABLE[k + 1] - ALPHA_TABLE[k])
+    for _ in range(2):
+        a2 = a * a
+        g = (a2 - 2.0 * big_delta) * a2 - 4.0 * a + big_delta * big_delta
+        dg = 4.0 * ((a2 - big_delta) * a - 1.0)
+        a -= g / dg
+    return a
+
+
 @numba.njit(cache=True, inline="always")
 def normal_jkr(delta: float, r_eff: float, e_eff: float, surface_energy: float
                ) -> tuple[float, float, float]:
@@ -110,7 +146,7 @@ def normal_jkr_scaled(delta: float, r_eff: float, e_eff: float, surface_energy: 
     big_delta = delta / scale
     if big_delta < DELTA_CUTOFF:
         return 0.0, 0.0, 0.0
-    alpha = jkr_reduced_radius(big_delta)
+    alpha = jkr_reduced_radius_fast(big_delta)
     a = ell * alpha
     f_scale = math.pi * surface_energy * r_eff
     a3 = alpha * alpha * alpha

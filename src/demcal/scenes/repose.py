@@ -167,7 +167,8 @@ def make_simulation(cfg: ReposeConfig, position, radius, velocity=None, angular_
         warnings.simplefilter("always")
         sim = Simulation(materials, interactions, particles, build_walls(cfg), dt=dt,
                          contact=cfg.contact_model(), domain_min=lo, domain_max=hi,
-                         max_impact_speed=v_max)
+                         max_impact_speed=v_max,
+                         skin=cfg.run.skin_fraction * cfg.particles.radius_min)
     sim.repose_warnings = [str(w.message) for w in caught]
     return sim
 
