@@ -1,10 +1,12 @@
 """Force loops: a flat, race-free loop over candidate pairs, then a per-particle gather.
 
 Pass 1 (:func:`pair_forces`, parallel over pairs) evaluates every particle pair once and
-stores its results per pair: the force on i (3), n × F_t (3; the torque of the tangential
-force on i is R_i n × F_t and on j R_j n × F_t), the type-C rolling torque on i (3; j gets
-its negative) and the type-A rolling magnitude μ_r F_rep (1). No two iterations write to
-the same place.
+stores its results in one row per pair (``out``, P × 7 or P × 10): the force on i
+(columns 0-2), n × F_t (3-5; the torque of the tangential force on i is R_i n × F_t and
+on j R_j n × F_t), the type-A rolling magnitude μ_r F_rep (6) and, when the rolling
+model has one (:data:`PAIR_COLUMNS_TORQUE` columns), the rolling torque on i (7-9; j gets
+its negative). One row a pair keeps what the gather reads of a pair on one or two cache
+lines. No two iterations write to the same place.
 
 Pass 2 (:func:`gather`, parallel over particles) sums, for each particle, its pairs as
 first member (a contiguous CSR range) and as second member (through the reverse CSR
@@ -40,6 +42,9 @@ from demcal.dem.walls import TRIANGLE, wall_distance
 #: for the gather and drift: with this set combined numba's ``math.isfinite`` no longer
 #: sees a NaN (checked), and the two must stay bit-identical to each other.
 FASTMATH = {"reassoc", "contract", "arcp", "afn", "nsz"}
+#: Columns of the per-pair result row without and with a rolling contact torque.
+PAIR_COLUMNS = 7
+PAIR_COLUMNS_TORQUE = 10
 
 
 @numba.njit(cache=True, inline="always")
@@ -74,10 +79,11 @@ def contact(models, t, mi, mj, h, k, delta, nx, ny, nz, vx, vy, vz, wrx, wry, wr
 
 
 @numba.njit(cache=True, parallel=True, error_model="numpy", fastmath=FASTMATH)
-def pair_forces(x, v, w, radius, mass, inertia, mat, table, pi, pj, pre, hist,
-                out_f, out_c, out_m, out_a, models, dt):
+def pair_forces(x, v, w, radius, mass, inertia, mat, table, pi, pj, pre, hist, out,
+                models, dt):
     """Evaluate every candidate pair once; results per pair (see module docstring)."""
     inertia_needed = rolling_needs_inertia(models[4])
+    torque = out.shape[1] >= PAIR_COLUMNS_TORQUE
     for k in prange(pi.shape[0]):
         i = pi[k]
         j = pj[k]
@@ -116,24 +122,22 @@ def pair_forces(x, v, w, radius, mass, inertia, mat, table, pi, pj, pre, hist,
                 w[i, 0] - w[j, 0], w[i, 1] - w[j, 1], w[i, 2] - w[j, 2],
                 r_eff, m_eff, i_roll, pre[k, 0], dt)
             if touch:
-                out_f[k, 0] = ftx - f_n * nx
-                out_f[k, 1] = fty - f_n * ny
-                out_f[k, 2] = ftz - f_n * nz
-                out_c[k, 0] = ny * ftz - nz * fty
-                out_c[k, 1] = nz * ftx - nx * ftz
-                out_c[k, 2] = nx * fty - ny * ftx
-                out_m[k, 0] = mcx
-                out_m[k, 1] = mcy
-                out_m[k, 2] = mcz
-                out_a[k] = t_a
+                out[k, 0] = ftx - f_n * nx
+                out[k, 1] = fty - f_n * ny
+                out[k, 2] = ftz - f_n * nz
+                out[k, 3] = ny * ftz - nz * fty
+                out[k, 4] = nz * ftx - nx * ftz
+                out[k, 5] = nx * fty - ny * ftx
+                out[k, 6] = t_a
+                if torque:
+                    out[k, 7] = mcx
+                    out[k, 8] = mcy
+                    out[k, 9] = mcz
         if not touch:
             for h in range(hist.shape[1]):
                 hist[k, h] = 0.0
-            for h in range(3):
-                out_f[k, h] = 0.0
-                out_c[k, h] = 0.0
-                out_m[k, h] = 0.0
-            out_a[k] = 0.0
+            for h in range(out.shape[1]):
+                out[k, h] = 0.0
 
 
 #: Two triangle contacts of one mesh are the same contact when their normals differ by less
@@ -211,7 +215,7 @@ def _redundant_triangle_contact(q, i, x, ri, w_start, w_elem, w_kind, w_params, 
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")
 def gather(x, v, w, acc, alpha, radius, mass, inertia, mat, fixed, active, table, gravity,
-           start, rev_start, rev, out_f, out_c, out_m, out_a,
+           start, rev_start, rev, pout,
            w_start, w_elem, w_hist, w_kind, w_params, w_mat, w_wall,
            models, dt, kick, drift_next, x_ref, lo, hi):
     """Sum forces and torques per particle, add walls, gravity and type-A rolling; kick.
@@ -224,6 +228,7 @@ def gather(x, v, w, acc, alpha, radius, mass, inertia, mat, fixed, active, table
     what :func:`~demcal.dem.integrate.drift` returns; otherwise zeros.
     """
     half = 0.5 * dt
+    torque = pout.shape[1] >= PAIR_COLUMNS_TORQUE
     max_d2 = 0.0
     max_v2 = 0.0
     n_bad = 0
@@ -244,22 +249,32 @@ def gather(x, v, w, acc, alpha, radius, mass, inertia, mat, fixed, active, table
         tz = 0.0
         ta = 0.0
         for k in range(start[i], start[i + 1]):
-            fx += out_f[k, 0]
-            fy += out_f[k, 1]
-            fz += out_f[k, 2]
-            tx += ri * out_c[k, 0] + out_m[k, 0]
-            ty += ri * out_c[k, 1] + out_m[k, 1]
-            tz += ri * out_c[k, 2] + out_m[k, 2]
-            ta += out_a[k]
+            fx += pout[k, 0]
+            fy += pout[k, 1]
+            fz += pout[k, 2]
+            if torque:
+                tx += ri * pout[k, 3] + pout[k, 7]
+                ty += ri * pout[k, 4] + pout[k, 8]
+                tz += ri * pout[k, 5] + pout[k, 9]
+            else:
+                tx += ri * pout[k, 3]
+                ty += ri * pout[k, 4]
+                tz += ri * pout[k, 5]
+            ta += pout[k, 6]
         for q in range(rev_start[i], rev_start[i + 1]):
             k = rev[q]
-            fx -= out_f[k, 0]
-            fy -= out_f[k, 1]
-            fz -= out_f[k, 2]
-            tx += ri * out_c[k, 0] - out_m[k, 0]
-            ty += ri * out_c[k, 1] - out_m[k, 1]
-            tz += ri * out_c[k, 2] - out_m[k, 2]
-            ta += out_a[k]
+            fx -= pout[k, 0]
+            fy -= pout[k, 1]
+            fz -= pout[k, 2]
+            if torque:
+                tx += ri * pout[k, 3] - pout[k, 7]
+                ty += ri * pout[k, 4] - pout[k, 8]
+                tz += ri * pout[k, 5] - pout[k, 9]
+            else:
+                tx += ri * pout[k, 3]
+                ty += ri * pout[k, 4]
+                tz += ri * pout[k, 5]
+            ta += pout[k, 6]
         mi = mat[i]
         for q in range(w_start[i], w_start[i + 1]):
             e = w_elem[q]

@@ -29,6 +29,7 @@ import numpy as np
 
 from demcal.dem import io as dem_io
 from demcal.dem import slots
+from demcal.dem.forces import PAIR_COLUMNS, PAIR_COLUMNS_TORQUE
 from demcal.dem.integrate import drift
 from demcal.dem.materials import (
     InteractionPair, Material, effective_radius, effective_shear_modulus,
@@ -364,6 +365,7 @@ class Simulation:
         self._kernels = slots.kernels_for(self.registry)
         self._models = self.contact.ids(self.registry)
         self._hist_flip = self.registry.history_flip(self.contact)
+        self._rolling_torque = self.registry.get("rolling", self.contact.rolling).contact_torque
         self._n_ids = n               # ids issued; slots with ids >= _n_ids are free room
         self._update_reach()
         # empty neighbour lists
@@ -491,17 +493,26 @@ class Simulation:
         self._rev_start, self._rev = reverse_index(self._x.shape[0], pj)
         self._pre = self._kernels.pair_prepare(pi, pj, self._radius, self._mat, self._table,
                                                self._models, pre)
-        p = len(pi)
-        self._pf = np.zeros((p, 3))
-        self._pc = np.zeros((p, 3))
-        self._pm = np.zeros((p, 3))
-        self._pa = np.zeros(p)
+        self._new_pair_results(len(pi))
         wa = self._wa
         self._wstart, self._welem, self._whist = build_wall_pairs(
             self._x, self._radius, self._active, wa.kind, wa.params, wa.bounds, self._reach,
             self._wstart, self._welem, self._whist, lo, size, dims)
         self._x_ref = self._x.copy()
         self.n_rebuilds += 1
+
+    def _new_pair_results(self, p: int) -> None:
+        """Zeroed per-pair result rows (see :mod:`demcal.dem.forces`) for ``p`` pairs.
+
+        ``_pf``, ``_pc``, ``_pa`` and ``_pm`` are views of its columns (force on i, n × F_t,
+        type-A magnitude, rolling torque on i; zeros when the rolling model has none).
+        """
+        width = PAIR_COLUMNS_TORQUE if self._rolling_torque else PAIR_COLUMNS
+        self._pout = np.zeros((p, width))
+        self._pf = self._pout[:, 0:3]
+        self._pc = self._pout[:, 3:6]
+        self._pa = self._pout[:, 6]
+        self._pm = self._pout[:, 7:10] if self._rolling_torque else np.zeros((p, 3))
 
     def _forces(self, first: bool = False, drift_next: bool = False):
         dt_hist = 0.0 if first else self.dt
@@ -510,13 +521,13 @@ class Simulation:
         t0 = _time.perf_counter()
         k.pair_forces(self._x, self._v, self._w, self._radius, self._mass, self._inertia,
                       self._mat, self._table, self._pi, self._pj, self._pre, self._hist,
-                      self._pf, self._pc, self._pm, self._pa, self._models, dt_hist)
+                      self._pout, self._models, dt_hist)
         t1 = _time.perf_counter()
         wa = self._wa
         stats = k.gather(
             self._x, self._v, self._w, self._acc, self._alpha, self._radius, self._mass,
             self._inertia, self._mat, self._fixed, self._active, self._table, self.gravity,
-            self._start, self._rev_start, self._rev, self._pf, self._pc, self._pm, self._pa,
+            self._start, self._rev_start, self._rev, self._pout,
             self._wstart, self._welem, self._whist, wa.kind, wa.params, wa.material, wa.wall,
             self._models, self.dt if not first else 0.0, kick,
             drift_next, self._x_ref, self._domain_lo, self._domain_hi)
@@ -964,11 +975,7 @@ class Simulation:
             self._pre = self._kernels.pair_prepare(self._pi, self._pj, self._radius, self._mat,
                                                    self._table, self._models,
                                                    np.full((len(self._pi), 2), np.nan))
-        p = len(self._pi)
-        self._pf = np.zeros((p, 3))
-        self._pc = np.zeros((p, 3))
-        self._pm = np.zeros((p, 3))
-        self._pa = np.zeros(p)
+        self._new_pair_results(len(self._pi))
         self.last_checkpoint = Path(path)
         return self
 

@@ -100,6 +100,9 @@ class SubModel:
         that flips sign when the pair's order is swapped, +1 for a scalar (a flag).
     needs_inertia : bool
         (rolling) whether its kernel uses the rolling inertia ``i_roll``.
+    contact_torque : bool
+        (rolling) whether its kernel returns a contact torque M (type C, sds); False for
+        one that acts only through the type-A magnitude, so the pair loop need not store M.
     doc : str
         One line for the docs and error messages.
     """
@@ -111,6 +114,7 @@ class SubModel:
     history: tuple[float, ...] = ()
     needs_inertia: bool = False
     doc: str = ""
+    contact_torque: bool = True
 
     def __post_init__(self) -> None:
         if self.slot not in SLOTS:

@@ -11,7 +11,7 @@ from demcal.dem.slots import Param, SubModel
 
 MODEL = SubModel("rolling", "A", __name__,
                  params=(Param("rolling_friction", doc="rolling friction μ_r"),),
-                 doc="EDEM type A: -μ_r F_rep R ω̂")
+                 doc="EDEM type A: -μ_r F_rep R ω̂", contact_torque=False)
 
 
 @numba.njit(cache=True, inline="always")
