@@ -24,7 +24,7 @@ Contacts per particle are counted the same way for both engines from the final p
 (pairs with overlap ≥ δ_c, the JKR range, and pairs with overlap > 0), plus LAMMPS's own
 ``compute contact/atom``.
 
-    python benchmarks/bench_engine.py [--steps 1000] [--skip-lammps]
+    python benchmarks/bench_engine.py [--steps 1000] [--repeat 3] [--skip-lammps] [--no-scaling]
     python benchmarks/bench_engine.py --baseline /tmp/base --repeat 3   # speed vs a checkout
 
 LAMMPS: ``pip install lammps mpich`` (``pip install demcal[lammps]``); the venv's ``lib/``
@@ -130,7 +130,7 @@ def run_demcal(x, r, box, steps, warmup, rolling_model, threads):
     res = sim.run(sim.time + steps * sim.dt, threads=threads)
     z_range, z_over = count_contacts(sim.positions, sim.radii)
     return {
-        "engine": f"demcal (rolling type {rolling_model}, {threads} threads)",
+        "engine": f"demcal (rolling type {rolling_model}, {threads} thread{'s' if threads > 1 else ''})",
         "steps": res.steps,
         "wall_s": res.wall_time_s,
         "pps": len(r) * res.steps / res.wall_time_s,
@@ -140,6 +140,7 @@ def run_demcal(x, r, box, steps, warmup, rolling_model, threads):
         "n_removed": res.n_removed,
         "kinetic_energy": sim.kinetic_energy(),
         "setup_s": t_build,
+        "profile": dict(res.timings_s),
         "note": f"{sim.n_pairs} candidate pairs, {sim.n_rebuilds} neighbour rebuilds",
     }
 
@@ -307,11 +308,14 @@ def compare_with_baseline(baseline: Path, repeat: int, steps: int, threads: int,
             sys.exit(f"error: {path}: no bench_engine.py in the {name}")
     pps: dict[str, list[float]] = {k: [] for k in scripts}
     loads = []
+    # one run of the default law per process: this checkout's script also has to skip its
+    # repetitions and its thread scaling (an older one knows neither option)
+    extra = {"baseline": [], "this checkout": ["--repeat", "1", "--no-scaling"]}
     for rep in range(repeat):
         for name, path in scripts.items():
             proc = subprocess.run(
                 [sys.executable, str(path), "--skip-lammps", "--rolling", "A", "--no-write",
-                 "--steps", str(steps), "--threads", str(threads)],
+                 "--steps", str(steps), "--threads", str(threads), *extra[name]],
                 capture_output=True, text=True, timeout=3600)
             m = re.search(r"demcal \(rolling type A[^)]*\): ([0-9.eE+]+) particle-steps/s",
                           proc.stdout)
@@ -354,10 +358,13 @@ def main():
     ap.add_argument("--ranks", type=int, default=2, help="MPI ranks of LAMMPS")
     ap.add_argument("--rolling", choices=["A", "C", "both"], default="both")
     ap.add_argument("--skip-lammps", action="store_true")
+    ap.add_argument("--no-scaling", action="store_true",
+                    help="skip the thread-scaling runs (1 .. all cores)")
     ap.add_argument("--no-write", action="store_true", help="do not update RESULTS.md")
     ap.add_argument("--baseline", type=Path, default=None,
                     help="another checkout to compare demcal's speed with (default law)")
-    ap.add_argument("--repeat", type=int, default=3, help="runs per checkout with --baseline")
+    ap.add_argument("--repeat", type=int, default=3,
+                    help="runs per engine (and per checkout with --baseline)")
     args = ap.parse_args()
     if args.baseline is not None:
         compare_with_baseline(args.baseline.resolve(), args.repeat, args.steps, args.threads,
@@ -370,65 +377,118 @@ def main():
     z0 = count_contacts(x, r)
     print(f"packing {args.packing.name}: {len(r)} spheres, box {box * 1e3} mm, "
           f"contacts/particle {z0[0]:.2f} (JKR range), {z0[1]:.2f} (overlap)")
-
-    rows = []
+    load_before = os.getloadavg()
     models = ["A", "C"] if args.rolling == "both" else [args.rolling]
-    for model in models:
-        row = run_demcal(x, r, box, args.steps, args.warmup, model, args.threads)
-        rows.append(row)
+    runs: dict[str, list[dict]] = {}
+    why = "skipped (--skip-lammps)"
+
+    def demcal_run(model, threads):
+        row = run_demcal(x, r, box, args.steps, args.warmup, model, threads)
+        runs.setdefault(row["engine"], []).append(row)
         print(f"{row['engine']}: {row['pps']:.3g} particle-steps/s ({row['steps']} steps in "
               f"{row['wall_s']:.2f} s, dt {row['dt']:.3g} s), contacts/particle "
               f"{row['contacts_range']:.2f} (JKR range) / {row['contacts_overlap']:.2f} "
-              f"(overlap), removed {row['n_removed']}", flush=True)
-    dt = rows[0]["dt"]
-    lammps_row, why = (None, "skipped (--skip-lammps)")
-    if not args.skip_lammps:
-        print(f"LAMMPS: {args.ranks} MPI ranks ...", flush=True)
-        lammps_row, why = run_lammps(x, r, box, dt, args.steps, args.warmup, args.ranks,
-                                     skin=0.25 * float(r.min()))
-    if lammps_row is None:
-        print(f"LAMMPS: not run: {why}")
-    else:
-        rows.append(lammps_row)
-        print(f"{lammps_row['engine']}: {lammps_row['pps']:.3g} particle-steps/s "
-              f"({lammps_row['steps']} steps in {lammps_row['wall_s']:.2f} s), contacts/particle "
-              f"{lammps_row['contacts_range']:.2f} (JKR range) / "
-              f"{lammps_row['contacts_overlap']:.2f} (overlap); {lammps_row['note']}")
-        for row in rows[:-1]:
-            print(f"ratio {row['engine']} / LAMMPS: {row['pps'] / lammps_row['pps']:.2f}x")
+              f"(overlap), removed {row['n_removed']} (load {os.getloadavg()[0]:.1f})",
+              flush=True)
+        return row
 
+    # demcal and LAMMPS alternate, so that a change of the machine's load hits both
+    for rep in range(args.repeat):
+        for model in models:
+            dt = demcal_run(model, args.threads)["dt"]
+        if not args.skip_lammps:
+            print(f"LAMMPS: {args.ranks} MPI ranks ...", flush=True)
+            row, why = run_lammps(x, r, box, dt, args.steps, args.warmup, args.ranks,
+                                  skin=0.25 * float(r.min()))
+            if row is not None:
+                runs.setdefault(row["engine"], []).append(row)
+                print(f"{row['engine']}: {row['pps']:.3g} particle-steps/s "
+                      f"({row['steps']} steps in {row['wall_s']:.2f} s), contacts/particle "
+                      f"{row['contacts_range']:.2f} (JKR range) / "
+                      f"{row['contacts_overlap']:.2f} (overlap); {row['note']} "
+                      f"(load {os.getloadavg()[0]:.1f})", flush=True)
+            else:
+                print(f"LAMMPS: not run: {why}")
+    # demcal's thread scaling, default law (rolling type A)
+    scaling = {}
+    for threads in ([] if args.no_scaling else range(1, (os.cpu_count() or 1) + 1)):
+        if threads != args.threads or "A" not in models:
+            for _ in range(args.repeat):
+                demcal_run("A", threads)
+        key = next(k for k in runs if k.startswith(f"demcal (rolling type A, {threads} thread"))
+        scaling[threads] = float(np.median([rr["pps"] for rr in runs[key]]))
+    load_after = os.getloadavg()
+
+    def summary(name):
+        rows = runs[name]
+        pps = [rr["pps"] for rr in rows]
+        med = rows[int(np.argsort(pps)[len(pps) // 2])]
+        return {**med, "pps": float(np.median(pps)), "pps_min": min(pps), "pps_max": max(pps),
+                "n": len(pps)}
+
+    main_rows = [summary(k) for k in runs
+                 if k.startswith("demcal") and f", {args.threads} thread" in k]
+    lammps_rows = [summary(k) for k in runs if k.startswith("LAMMPS")]
     stamp = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
-    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     cpu = platform.processor() or platform.machine()
+    ncpu = os.cpu_count() or 1
+    quiet = max(load_before[0], load_after[0]) <= ncpu
     lines = [
-        f"Run {stamp} on {os.cpu_count()} CPU cores ({cpu}), Python {platform.python_version()};"
-        f" `python benchmarks/bench_engine.py --steps {args.steps}`; load average "
-        f"{load:.1f} at the end"
-        + (" (above the core count: other work shared the cores; provisional figures)."
-           if load > (os.cpu_count() or 1) else "."),
+        f"Run {stamp} on {ncpu} CPU cores ({cpu}), Python {platform.python_version()}, numba "
+        f"{numba_version()}; `python benchmarks/bench_engine.py --steps {args.steps} "
+        f"--repeat {args.repeat}`; load average (1 min) {load_before[0]:.1f} before, "
+        f"{load_after[0]:.1f} after"
+        + ("." if quiet else " (above the core count: other work shared the cores; "
+                             "provisional figures)."),
         f"Packing: {len(r)} spheres (mean radius {r.mean() * 1e3:.3f} mm, sd "
         f"{r.std() * 1e3:.3f} mm) in a closed {box[0] * 1e3:.1f} mm box of 6 plane walls; "
         f"JKR γ = {SURFACE_ENERGY} J/m², G = {SHEAR_MODULUS:g} Pa, ν = {POISSON}, "
         f"ρ = {DENSITY:g} kg/m³, e = {RESTITUTION}, μ_s = {STATIC_FRICTION}, "
         f"μ_r = {ROLLING_FRICTION}, gravity on, dt = {dt:.3g} s "
-        f"({RAYLEIGH_FRACTION:.0%} of the Rayleigh step).",
+        f"({RAYLEIGH_FRACTION:.0%} of the Rayleigh step). Each engine ran {args.repeat} "
+        f"times, alternating; particle-steps/s is the median, with the range.",
         "",
-        table(rows),
+        table(main_rows + lammps_rows),
         "",
     ]
-    if lammps_row is not None:
-        lines += [f"Ratio {row['engine']} / LAMMPS: **{row['pps'] / lammps_row['pps']:.2f}x**"
-                  for row in rows[:-1]]
+    if lammps_rows:
+        lam = lammps_rows[0]
+        lines += [f"Ratio {row['engine']} / LAMMPS (medians): **{row['pps'] / lam['pps']:.2f}x**"
+                  for row in main_rows]
     else:
         lines.append(f"LAMMPS not run: {why}.")
+    if scaling:
+        lines += ["", "demcal's thread scaling (rolling type A, median particle-steps/s): "
+                  + ", ".join(f"{t} thread{'s' if t > 1 else ''} {v:.3g}"
+                              + (f" ({v / scaling[1]:.2f}x)" if t > 1 else "")
+                              for t, v in scaling.items()) + "."]
+    lines += ["", "Where demcal's time goes (median run, ms per step; `Simulation.timings`):",
+              "", "| engine | " + " | ".join(PROFILE_PHASES) + " |",
+              "|---|" + "---:|" * len(PROFILE_PHASES)]
+    for row in main_rows:
+        prof = row["profile"]
+        lines.append(f"| {row['engine']} | "
+                     + " | ".join(f"{prof.get(k, 0.0) / row['steps'] * 1e3:.3f}"
+                                  for k in PROFILE_PHASES) + " |")
     lines += ["", "Model differences that remain (LAMMPS cannot express EDEM's law exactly): "
               "JKR in LAMMPS is hysteretic and limits friction by |F_ne + 2F_pulloff|; "
               "damping is `viscoelastic` (∝ a m*) fitted to demcal's (∝ √(a m*)) at the "
               "zero-load contact; rolling is `sds` (a spring-dashpot-slider like type C)."]
     text = "\n".join(lines)
+    print(text)
     if not args.no_write:
         update_section(SECTION, text)
         print(f"wrote the {SECTION!r} section of {RESULTS}")
+
+
+#: The phases of the profile table (``Simulation.timings`` plus "other").
+PROFILE_PHASES = ("pair_forces", "gather", "drift", "rebuild", "other")
+
+
+def numba_version() -> str:
+    import numba
+
+    return numba.__version__
 
 
 if __name__ == "__main__":
