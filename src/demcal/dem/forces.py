@@ -19,7 +19,8 @@ The contact law is composed by :func:`contact` from the five sub-model slots of
 the generated dispatch (:mod:`demcal.dem.submodels.dispatch`), so none of them knows a
 particular law. Per-pair table ``table[mi, mj, :]`` (both orders filled): E*, G*, a defined
 flag, then the columns the registered sub-models declare. ``pre[k]`` holds, per candidate
-pair, the normal model's per-pair constant and its reach (set at neighbour rebuilds).
+pair, the normal model's per-pair constant, its reach and the rolling inertia (set by
+:func:`pair_prepare` for pairs new at a neighbour rebuild, carried over for the others).
 """
 
 from __future__ import annotations
@@ -45,6 +46,9 @@ FASTMATH = {"reassoc", "contract", "arcp", "afn", "nsz"}
 #: Columns of the per-pair result row without and with a rolling contact torque.
 PAIR_COLUMNS = 7
 PAIR_COLUMNS_TORQUE = 10
+#: Per-pair constants set at rebuilds (``pre``): the normal model's constant, its reach,
+#: the rolling inertia.
+PAIR_CONSTANTS = 3
 
 
 @numba.njit(cache=True, inline="always")
@@ -79,10 +83,9 @@ def contact(models, t, mi, mj, h, k, delta, nx, ny, nz, vx, vy, vz, wrx, wry, wr
 
 
 @numba.njit(cache=True, parallel=True, error_model="numpy", fastmath=FASTMATH)
-def pair_forces(x, v, w, radius, mass, inertia, mat, table, pi, pj, pre, hist, out,
+def pair_forces(x, v, w, radius, mass, mat, table, pi, pj, pre, hist, out,
                 models, dt):
     """Evaluate every candidate pair once; results per pair (see module docstring)."""
-    inertia_needed = rolling_needs_inertia(models[4])
     torque = out.shape[1] >= PAIR_COLUMNS_TORQUE
     for k in prange(pi.shape[0]):
         i = pi[k]
@@ -113,14 +116,10 @@ def pair_forces(x, v, w, radius, mass, inertia, mat, table, pi, pj, pre, hist, o
             vy = v[j, 1] - v[i, 1] - (oz * nx - ox * nz)
             vz = v[j, 2] - v[i, 2] - (ox * ny - oy * nx)
             m_eff = mass[i] * mass[j] / (mass[i] + mass[j])
-            i_roll = 0.0
-            if inertia_needed:
-                i_roll = 1.0 / (1.0 / (inertia[i] + mass[i] * ri * ri)
-                                + 1.0 / (inertia[j] + mass[j] * rj * rj))
             touch, f_n, ftx, fty, ftz, mcx, mcy, mcz, t_a = contact(
                 models, table, mi, mj, hist, k, delta, nx, ny, nz, vx, vy, vz,
                 w[i, 0] - w[j, 0], w[i, 1] - w[j, 1], w[i, 2] - w[j, 2],
-                r_eff, m_eff, i_roll, pre[k, 0], dt)
+                r_eff, m_eff, pre[k, 2], pre[k, 0], dt)
             if touch:
                 out[k, 0] = ftx - f_n * nx
                 out[k, 1] = fty - f_n * ny
@@ -355,12 +354,15 @@ def gather(x, v, w, acc, alpha, radius, mass, inertia, mat, fixed, active, table
 
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")
-def pair_prepare(pi, pj, radius, mat, table, models, pre):
-    """Per candidate pair: the normal model's constant and its reach (m), at rebuilds.
+def pair_prepare(pi, pj, radius, mass, inertia, mat, table, models, pre):
+    """Per candidate pair, at rebuilds: the normal model's constant, its reach (m) and the
+    rolling inertia I_r = 1/(1/(I_i + m_i R_i²) + 1/(I_j + m_j R_j²)) (kg m²; 0 when the
+    rolling model does not use it).
 
-    Fills, in place, the rows of ``pre`` (P, 2) that hold NaN (pairs new to the list; the
-    neighbour build carries the others over) and returns it.
+    Fills, in place, the rows of ``pre`` (P, :data:`PAIR_CONSTANTS`) that hold NaN (pairs
+    new to the list; the neighbour build carries the others over) and returns it.
     """
+    inertia_needed = rolling_needs_inertia(models[4])
     for k in prange(pi.shape[0]):
         if pre[k, 1] == pre[k, 1]:      # carried over (not NaN)
             continue
@@ -370,4 +372,11 @@ def pair_prepare(pi, pj, radius, mat, table, models, pre):
         c = normal_prepare(models[0], table, mat[i], mat[j], r_eff)
         pre[k, 0] = c
         pre[k, 1] = normal_reach(models[0], table, mat[i], mat[j], r_eff, c)
+        i_roll = 0.0
+        if inertia_needed:
+            ri = radius[i]
+            rj = radius[j]
+            i_roll = 1.0 / (1.0 / (inertia[i] + mass[i] * ri * ri)
+                            + 1.0 / (inertia[j] + mass[j] * rj * rj))
+        pre[k, 2] = i_roll
     return pre

@@ -158,7 +158,7 @@ def build_pairs(x, radius, active, lo, cell_size, dims, reach,
     """Half list of candidate pairs (i < j, surface gap < ``reach``) and carried history.
 
     ``reach`` = largest |δ_c| + skin (m). ``old_start`` (N + 1), ``old_j``, ``old_hist``
-    (P_old, N_HISTORY) and ``old_pre`` (P_old, 2) are the previous list. Returns
+    (P_old, N_HISTORY) and ``old_pre`` (P_old, C) are the previous list. Returns
     ``(start, pi, pj, hist, pre)``: the new list in CSR form by i, each pair's history and
     per-pair constants carried over, NaN constants for new pairs.
 

@@ -29,7 +29,7 @@ import numpy as np
 
 from demcal.dem import io as dem_io
 from demcal.dem import slots
-from demcal.dem.forces import PAIR_COLUMNS, PAIR_COLUMNS_TORQUE
+from demcal.dem.forces import PAIR_COLUMNS, PAIR_COLUMNS_TORQUE, PAIR_CONSTANTS
 from demcal.dem.integrate import drift
 from demcal.dem.materials import (
     InteractionPair, Material, effective_radius, effective_shear_modulus,
@@ -373,7 +373,7 @@ class Simulation:
         self._pi = np.zeros(0, np.int64)
         self._pj = np.zeros(0, np.int64)
         self._hist = np.zeros((0, self.registry.n_history))
-        self._pre = np.zeros((0, 2))
+        self._pre = np.zeros((0, PAIR_CONSTANTS))
         self._wstart = np.zeros(n + 1, np.int64)
         self._welem = np.zeros(0, np.int64)
         self._whist = np.zeros((0, self.registry.n_history))
@@ -491,7 +491,8 @@ class Simulation:
                                                self._hist, self._pre)
         self._start, self._pi, self._pj, self._hist = start, pi, pj, hist
         self._rev_start, self._rev = reverse_index(self._x.shape[0], pj)
-        self._pre = self._kernels.pair_prepare(pi, pj, self._radius, self._mat, self._table,
+        self._pre = self._kernels.pair_prepare(pi, pj, self._radius, self._mass,
+                                               self._inertia, self._mat, self._table,
                                                self._models, pre)
         self._new_pair_results(len(pi))
         wa = self._wa
@@ -519,9 +520,9 @@ class Simulation:
         kick = 0.0 if first else 0.5 * self.dt
         k = self._kernels
         t0 = _time.perf_counter()
-        k.pair_forces(self._x, self._v, self._w, self._radius, self._mass, self._inertia,
-                      self._mat, self._table, self._pi, self._pj, self._pre, self._hist,
-                      self._pout, self._models, dt_hist)
+        k.pair_forces(self._x, self._v, self._w, self._radius, self._mass, self._mat,
+                      self._table, self._pi, self._pj, self._pre, self._hist, self._pout,
+                      self._models, dt_hist)
         t1 = _time.perf_counter()
         wa = self._wa
         stats = k.gather(
@@ -972,9 +973,9 @@ class Simulation:
         self._whist = np.ascontiguousarray(arrays["whist"])
         self._rev_start, self._rev = reverse_index(self._x.shape[0], self._pj)
         with self._threads(None):
-            self._pre = self._kernels.pair_prepare(self._pi, self._pj, self._radius, self._mat,
-                                                   self._table, self._models,
-                                                   np.full((len(self._pi), 2), np.nan))
+            self._pre = self._kernels.pair_prepare(
+                self._pi, self._pj, self._radius, self._mass, self._inertia, self._mat,
+                self._table, self._models, np.full((len(self._pi), PAIR_CONSTANTS), np.nan))
         self._new_pair_results(len(self._pi))
         self.last_checkpoint = Path(path)
         return self
