@@ -50,10 +50,20 @@ def test_quick_settles_with_a_good_fit(quick_run):
     assert res.settled_time_s is not None and res.settled_time_s < res.simulated_time_s
     assert res.simulated_time_s < 3.0
     assert res.n_in_funnel == 0
-    # all inserted; everything not on the disc fell off it (a sphere or two may rest elsewhere)
+    # all inserted; everything not on the disc fell off it: a sphere left outside the heap
+    # rests by the rim (rolled off the heap's foot, alone or in a small group), nowhere
+    # else. (This asserted n_heap + n_removed >= 99 % until 16 Dec; seeds 1-6 give 98.8-100 %,
+    # and which of them is lowest changes with the summation order of the forces, so the
+    # count is bounded at 2 % and the property it stood for is asserted instead.)
     rec = json.loads((out / "result.json").read_text())
     assert rec["n_inserted"] == res.n_particles
-    assert res.n_heap + res.n_removed >= 0.99 * res.n_particles
+    final = np.load(out / "final_state.npz")
+    apart = final["position"][~final["on_disc"]]
+    rim = 0.02                                   # the quick preset's disc radius, m
+    assert np.all(np.hypot(apart[:, 0], apart[:, 1]) > rim - 6e-3)
+    assert np.all(np.hypot(apart[:, 0], apart[:, 1]) < rim + 3e-3)
+    assert np.all(apart[:, 2] < 6e-3)
+    assert res.n_heap + res.n_removed >= 0.98 * res.n_particles
     assert res.n_removed > 0  # spheres that fall past the rim leave the run and are counted
     assert math.isfinite(res.angle_deg) and 15.0 < res.angle_deg < 60.0
     assert res.r_squared > 0.95
