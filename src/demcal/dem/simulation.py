@@ -29,6 +29,7 @@ import numpy as np
 
 from demcal.dem import io as dem_io
 from demcal.dem import slots
+from demcal.dem.forces import PAIR_COLUMNS, PAIR_COLUMNS_TORQUE, PAIR_CONSTANTS
 from demcal.dem.integrate import drift
 from demcal.dem.materials import (
     InteractionPair, Material, effective_radius, effective_shear_modulus,
@@ -364,6 +365,7 @@ class Simulation:
         self._kernels = slots.kernels_for(self.registry)
         self._models = self.contact.ids(self.registry)
         self._hist_flip = self.registry.history_flip(self.contact)
+        self._rolling_torque = self.registry.get("rolling", self.contact.rolling).contact_torque
         self._n_ids = n               # ids issued; slots with ids >= _n_ids are free room
         self._update_reach()
         # empty neighbour lists
@@ -371,6 +373,7 @@ class Simulation:
         self._pi = np.zeros(0, np.int64)
         self._pj = np.zeros(0, np.int64)
         self._hist = np.zeros((0, self.registry.n_history))
+        self._pre = np.zeros((0, PAIR_CONSTANTS))
         self._wstart = np.zeros(n + 1, np.int64)
         self._welem = np.zeros(0, np.int64)
         self._whist = np.zeros((0, self.registry.n_history))
@@ -470,6 +473,7 @@ class Simulation:
         hist[swap] *= self._hist_flip
         order = np.lexsort((b, a))
         self._pi, self._pj, self._hist = a[order], b[order], hist[order]
+        self._pre = self._pre[order]
         self._start = np.concatenate(([0], np.cumsum(np.bincount(self._pi, minlength=n))))
         # wall pairs: CSR by owner particle
         owner = inv[np.repeat(np.arange(n), np.diff(self._wstart))]
@@ -482,17 +486,15 @@ class Simulation:
                                   max(64, 4 * self._x.shape[0]))
         if self.cell_order and self.n_rebuilds % SORT_EVERY == 0:
             self._sort_particles(lo, size, dims)
-        start, pi, pj, hist = build_pairs(self._x, self._radius, self._active, lo, size, dims,
-                                          self._reach, self._start, self._pj, self._hist)
+        start, pi, pj, hist, pre = build_pairs(self._x, self._radius, self._active, lo, size,
+                                               dims, self._reach, self._start, self._pj,
+                                               self._hist, self._pre)
         self._start, self._pi, self._pj, self._hist = start, pi, pj, hist
         self._rev_start, self._rev = reverse_index(self._x.shape[0], pj)
-        self._pre = self._kernels.pair_prepare(pi, pj, self._radius, self._mat, self._table,
-                                               self._models)
-        p = len(pi)
-        self._pf = np.zeros((p, 3))
-        self._pc = np.zeros((p, 3))
-        self._pm = np.zeros((p, 3))
-        self._pa = np.zeros(p)
+        self._pre = self._kernels.pair_prepare(pi, pj, self._radius, self._mass,
+                                               self._inertia, self._mat, self._table,
+                                               self._models, pre)
+        self._new_pair_results(len(pi))
         wa = self._wa
         self._wstart, self._welem, self._whist = build_wall_pairs(
             self._x, self._radius, self._active, wa.kind, wa.params, wa.bounds, self._reach,
@@ -500,20 +502,33 @@ class Simulation:
         self._x_ref = self._x.copy()
         self.n_rebuilds += 1
 
+    def _new_pair_results(self, p: int) -> None:
+        """Zeroed per-pair result rows (see :mod:`demcal.dem.forces`) for ``p`` pairs.
+
+        ``_pf``, ``_pc``, ``_pa`` and ``_pm`` are views of its columns (force on i, n × F_t,
+        type-A magnitude, rolling torque on i; zeros when the rolling model has none).
+        """
+        width = PAIR_COLUMNS_TORQUE if self._rolling_torque else PAIR_COLUMNS
+        self._pout = np.zeros((p, width))
+        self._pf = self._pout[:, 0:3]
+        self._pc = self._pout[:, 3:6]
+        self._pa = self._pout[:, 6]
+        self._pm = self._pout[:, 7:10] if self._rolling_torque else np.zeros((p, 3))
+
     def _forces(self, first: bool = False, drift_next: bool = False):
         dt_hist = 0.0 if first else self.dt
         kick = 0.0 if first else 0.5 * self.dt
         k = self._kernels
         t0 = _time.perf_counter()
-        k.pair_forces(self._x, self._v, self._w, self._radius, self._mass, self._inertia,
-                      self._mat, self._table, self._pi, self._pj, self._pre, self._hist,
-                      self._pf, self._pc, self._pm, self._pa, self._models, dt_hist)
+        k.pair_forces(self._x, self._v, self._w, self._radius, self._mass, self._mat,
+                      self._table, self._pi, self._pj, self._pre, self._hist, self._pout,
+                      self._models, dt_hist)
         t1 = _time.perf_counter()
         wa = self._wa
         stats = k.gather(
             self._x, self._v, self._w, self._acc, self._alpha, self._radius, self._mass,
             self._inertia, self._mat, self._fixed, self._active, self._table, self.gravity,
-            self._start, self._rev_start, self._rev, self._pf, self._pc, self._pm, self._pa,
+            self._start, self._rev_start, self._rev, self._pout,
             self._wstart, self._welem, self._whist, wa.kind, wa.params, wa.material, wa.wall,
             self._models, self.dt if not first else 0.0, kick,
             drift_next, self._x_ref, self._domain_lo, self._domain_hi)
@@ -958,13 +973,10 @@ class Simulation:
         self._whist = np.ascontiguousarray(arrays["whist"])
         self._rev_start, self._rev = reverse_index(self._x.shape[0], self._pj)
         with self._threads(None):
-            self._pre = self._kernels.pair_prepare(self._pi, self._pj, self._radius, self._mat,
-                                                   self._table, self._models)
-        p = len(self._pi)
-        self._pf = np.zeros((p, 3))
-        self._pc = np.zeros((p, 3))
-        self._pm = np.zeros((p, 3))
-        self._pa = np.zeros(p)
+            self._pre = self._kernels.pair_prepare(
+                self._pi, self._pj, self._radius, self._mass, self._inertia, self._mat,
+                self._table, self._models, np.full((len(self._pi), PAIR_CONSTANTS), np.nan))
+        self._new_pair_results(len(self._pi))
         self.last_checkpoint = Path(path)
         return self
 
