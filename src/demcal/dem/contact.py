@@ -156,6 +156,21 @@ def normal_jkr_scaled(delta: float, r_eff: float, e_eff: float, surface_energy: 
 
 
 @numba.njit(cache=True, inline="always")
+def jkr_contact(delta: float, r_eff: float, e_eff: float, surface_energy: float,
+                ell: float) -> tuple[bool, float, float, float, float]:
+    """A JKR normal sub-model's answer on the stable branch: ``(touch, a, F, F_rep, F_pulloff)``.
+
+    :func:`normal_jkr_scaled` at ``delta``; ``touch`` is False (and the rest 0) beyond the
+    branch's end δ_c. F_pulloff = 3πγR*, the largest tension (for the friction-limit slot).
+    The JKR sub-models differ only in when they ask (at any δ ≥ δ_c, or once touched).
+    """
+    a, f, f_rep = normal_jkr_scaled(delta, r_eff, e_eff, surface_energy, ell)
+    if a <= 0.0:
+        return False, 0.0, 0.0, 0.0, 0.0
+    return True, a, f, f_rep, 3.0 * math.pi * surface_energy * r_eff
+
+
+@numba.njit(cache=True, inline="always")
 def damping_coefficient(beta: float, stiffness: float, m_eff: float) -> float:
     """EDEM damping coefficient c = -2√(5/6) β √(S m*) ≥ 0, N·s/m (force = -c v).
 

@@ -1,17 +1,15 @@
 """normal ``jkr_edem_v1``: EDEM's "Hertz-Mindlin with JKR Cohesion" (V1), non-hysteretic.
 
-The force follows the stable JKR branch (:func:`demcal.dem.contact.normal_jkr_scaled`)
+The force follows the stable JKR branch (:func:`demcal.dem.contact.jkr_contact`)
 wherever δ ≥ δ_c, approaching or separating: two spheres attract from δ_c on, before
 they touch. δ_c = Δ_c L²/R* with L = (πγR*²/E*)^{1/3} (:func:`~demcal.dem.contact.jkr_cutoff`).
 With γ = 0 it is Hertz. F_pulloff = 3πγR* (the largest tension) is reported for the
 friction-limit slot.
 """
 
-import math
-
 import numba
 
-from demcal.dem.contact import jkr_cutoff_scaled, jkr_length, normal_jkr_scaled
+from demcal.dem.contact import jkr_contact, jkr_cutoff_scaled, jkr_length
 from demcal.dem.slots import Param, SubModel
 
 MODEL = SubModel("normal", "jkr_edem_v1", __name__,
@@ -22,10 +20,7 @@ MODEL = SubModel("normal", "jkr_edem_v1", __name__,
 @numba.njit(cache=True, inline="always")
 def force(delta, r_eff, e_eff, pre, surface_energy):
     """``(touch, a, F_el, F_rep, F_pulloff)``; ``pre`` is the JKR length L (m)."""
-    a, f, f_rep = normal_jkr_scaled(delta, r_eff, e_eff, surface_energy, pre)
-    if a <= 0.0:
-        return False, 0.0, 0.0, 0.0, 0.0
-    return True, a, f, f_rep, 3.0 * math.pi * surface_energy * r_eff
+    return jkr_contact(delta, r_eff, e_eff, surface_energy, pre)
 
 
 @numba.njit(cache=True)

@@ -3,15 +3,13 @@
 Two surfaces approaching feel nothing until they touch (δ = 0); there the force jumps to
 the JKR value of the stable branch at δ = 0: α⁴ = 4α gives α(0) = 4^{1/3}, a(0) = 4^{1/3} L
 and F(0) = πγR* ((4/3)·4 - 4·2) = -(8/3)πγR*. The contact then follows the stable branch
-(:func:`demcal.dem.contact.normal_jkr_scaled`) and persists on separation down to δ_c (as
+(:func:`demcal.dem.contact.jkr_contact`) and persists on separation down to δ_c (as
 V1), where it breaks. One history float per contact records that the surfaces touched.
 """
 
-import math
-
 import numba
 
-from demcal.dem.contact import normal_jkr_scaled
+from demcal.dem.contact import jkr_contact
 from demcal.dem.slots import Param, SubModel
 from demcal.dem.submodels.normal_jkr_edem_v1 import prepare, reach  # noqa: F401 (same δ_c)
 
@@ -26,9 +24,8 @@ def force(delta, r_eff, e_eff, pre, surface_energy, h, k, o):
     """``(touch, a, F_el, F_rep, F_pulloff)``; ``h[k, o]`` > 0 once the surfaces touched."""
     if h[k, o] <= 0.0 and delta <= 0.0:
         return False, 0.0, 0.0, 0.0, 0.0
-    a, f, f_rep = normal_jkr_scaled(delta, r_eff, e_eff, surface_energy, pre)
-    if a <= 0.0:
-        return False, 0.0, 0.0, 0.0, 0.0
-    h[k, o] = 1.0
-    return True, a, f, f_rep, 3.0 * math.pi * surface_energy * r_eff
+    touch, a, f, f_rep, f_pulloff = jkr_contact(delta, r_eff, e_eff, surface_energy, pre)
+    if touch:
+        h[k, o] = 1.0
+    return touch, a, f, f_rep, f_pulloff
 

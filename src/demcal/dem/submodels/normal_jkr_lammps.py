@@ -11,7 +11,8 @@ import math
 
 import numba
 
-from demcal.dem.contact import jkr_length, normal_jkr_scaled
+from demcal.dem.contact import jkr_contact
+from demcal.dem.submodels.normal_jkr_edem_v1 import prepare  # noqa: F401 (the JKR length L)
 from demcal.dem.slots import Param, SubModel
 
 MODEL = SubModel("normal", "jkr_lammps", __name__,
@@ -39,19 +40,10 @@ def force(delta, r_eff, e_eff, pre, surface_energy, h, k, o):
             return False, 0.0, 0.0, 0.0, 0.0
     elif delta <= 0.0:
         return False, 0.0, 0.0, 0.0, 0.0
-    a, f, f_rep = normal_jkr_scaled(delta, r_eff, e_eff, surface_energy, pre)
-    if a <= 0.0:
-        return False, 0.0, 0.0, 0.0, 0.0
-    h[k, o] = 1.0
-    return True, a, f, f_rep, 3.0 * math.pi * surface_energy * r_eff
-
-
-@numba.njit(cache=True)
-def prepare(r_eff, e_eff, surface_energy):
-    """JKR length L (m); 0 when γ = 0."""
-    if surface_energy <= 0.0:
-        return 0.0
-    return jkr_length(r_eff, e_eff, surface_energy)
+    touch, a, f, f_rep, f_pulloff = jkr_contact(delta, r_eff, e_eff, surface_energy, pre)
+    if touch:
+        h[k, o] = 1.0
+    return touch, a, f, f_rep, f_pulloff
 
 
 @numba.njit(cache=True)
