@@ -91,6 +91,26 @@ def _dense_sim(seed=3, rolling_model="A", cell_order=False, shuffle=False):
                       box_walls(0.025), rolling_model=rolling_model, cell_order=cell_order)
 
 
+def test_neighbour_list_with_more_partners_than_the_search_buffer():
+    # a skin of 5 radii gives the inner spheres of a close lattice (over 130 partners,
+    # half of them in the half stencil) more partners than the neighbour search's
+    # per-particle buffer holds (neighbors.PAIR_BUFFER): those are searched again, and the
+    # list is still exactly the brute-force one
+    from demcal.dem.neighbors import PAIR_BUFFER
+
+    pos, vel = lattice(6, 2.05 * R, R + 2e-4, seed=1, speed=0.0, jitter=2e-4)
+    sim = Simulation([RUBBER, STEEL], pairs(0.4, 0.5, 0.1, 0.0),
+                     ParticleSet(pos, np.full(len(pos), R), "rubber"), box_walls(0.05),
+                     skin=5.0 * R)
+    x, r = sim._x, sim._radius
+    want = {(i, j) for i, j in itertools.combinations(range(len(x)), 2)
+            if np.linalg.norm(x[i] - x[j]) < r[i] + r[j] + sim._reach}
+    got = list(zip(sim._pi.tolist(), sim._pj.tolist()))
+    assert len(got) == len(set(got)) and set(got) == want
+    assert all(i < j for i, j in got)
+    assert np.bincount(np.concatenate([sim._pi, sim._pj])).max() > 4 * PAIR_BUFFER
+
+
 def test_neighbour_list_matches_brute_force_and_keeps_history():
     sim = _dense_sim()
     sim.run(300 * sim.dt)

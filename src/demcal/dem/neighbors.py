@@ -180,36 +180,36 @@ def build_pairs(x, radius, active, lo, cell_size, dims, reach,
         if cell_of[p] >= 0:
             found[p] = _half_partners(p, x, radius, reach, cell_of, cell_start, items, rank,
                                       nx, ny, nz, buf, p)
-    # file each pair under its smaller index (serial: rows are written by many searches)
+    # file each pair under its smaller index (serial: rows are written by many searches);
+    # sweep 0 counts the rows, sweep 1 fills them
     counts = np.zeros(n + 1, np.int64)
-    wide = np.empty((1, 0), np.int64)
-    for p in range(n):
-        m = found[p]
-        if m > PAIR_BUFFER:
-            wide = np.empty((1, m), np.int64)
-            _half_partners(p, x, radius, reach, cell_of, cell_start, items, rank,
-                           nx, ny, nz, wide, 0)
-        for q in range(m):
-            j = buf[p, q] if m <= PAIR_BUFFER else wide[0, q]
-            counts[min(p, j) + 1] += 1
-    for i in range(n):
-        counts[i + 1] += counts[i]
+    pi = np.empty(0, np.int64)
+    pj = np.empty(0, np.int64)
+    fill = np.empty(0, np.int64)
+    for sweep in range(2):
+        if sweep == 1:
+            for i in range(n):
+                counts[i + 1] += counts[i]
+            pi = np.empty(counts[n], np.int64)
+            pj = np.empty(counts[n], np.int64)
+            fill = counts[:n].copy()
+        for p in range(n):
+            m = found[p]
+            row = buf[p]
+            if m > PAIR_BUFFER:          # more than the buffer held: search it again
+                wide = np.empty((1, m), np.int64)
+                _half_partners(p, x, radius, reach, cell_of, cell_start, items, rank,
+                               nx, ny, nz, wide, 0)
+                row = wide[0]
+            for q in range(m):
+                i = min(p, row[q])
+                if sweep == 0:
+                    counts[i + 1] += 1
+                else:
+                    pi[fill[i]] = i
+                    pj[fill[i]] = max(p, row[q])
+                    fill[i] += 1
     n_pairs = counts[n]
-    pi = np.empty(n_pairs, np.int64)
-    pj = np.empty(n_pairs, np.int64)
-    fill = counts[:n].copy()
-    for p in range(n):
-        m = found[p]
-        if m > PAIR_BUFFER:
-            wide = np.empty((1, m), np.int64)
-            _half_partners(p, x, radius, reach, cell_of, cell_start, items, rank,
-                           nx, ny, nz, wide, 0)
-        for q in range(m):
-            j = buf[p, q] if m <= PAIR_BUFFER else wide[0, q]
-            i = min(p, j)
-            pi[fill[i]] = i
-            pj[fill[i]] = max(p, j)
-            fill[i] += 1
     hist = np.zeros((n_pairs, old_hist.shape[1]), np.float64)
     pre = np.empty((n_pairs, old_pre.shape[1]), np.float64)
     for i in prange(n):
