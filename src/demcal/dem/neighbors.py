@@ -328,6 +328,10 @@ def _wall_candidate(x, i, r, lim, e, kind, params, bounds):
     return dist < lim and dist > -r
 
 
+#: Wall-element candidates per particle the wall search keeps between its two sweeps.
+WALL_BUFFER = 8
+
+
 @numba.njit(cache=True, parallel=True, error_model="numpy")
 def build_wall_pairs(x, radius, active, kind, params, bounds, reach,
                      old_start, old_e, old_hist, lo, cell_size, dims):
@@ -348,6 +352,9 @@ def build_wall_pairs(x, radius, active, kind, params, bounds, reach,
     glob, cstart, citems = bin_wall_elements(bounds, r_max + reach, lo, cell_size, dims)
     nx, ny, nz = dims[0], dims[1], dims[2]
     counts = np.zeros(n + 1, np.int64)
+    # the first sweep keeps up to WALL_BUFFER candidates per particle, so the second copies
+    # them instead of testing every element again
+    buf = np.empty((n, WALL_BUFFER), np.int64)
     for sweep in range(2):
         if sweep == 1:
             for i in range(n):
@@ -359,6 +366,12 @@ def build_wall_pairs(x, radius, active, kind, params, bounds, reach,
             hist = np.zeros((0, old_hist.shape[1]), np.float64)
         for i in prange(n):
             if not active[i]:
+                continue
+            if sweep == 1 and counts[i + 1] - counts[i] <= WALL_BUFFER:
+                for q in range(counts[i + 1] - counts[i]):
+                    elem[counts[i] + q] = buf[i, q]
+                    _carry_history(hist, counts[i] + q, old_start, old_e, old_hist, i,
+                                   buf[i, q])
                 continue
             r = radius[i]
             lim = r + reach
@@ -382,6 +395,8 @@ def build_wall_pairs(x, radius, active, kind, params, bounds, reach,
                 if not _wall_candidate(x, i, r, lim, e, kind, params, bounds):
                     continue
                 if sweep == 0:
+                    if found < WALL_BUFFER:
+                        buf[i, found] = e
                     found += 1
                 else:
                     elem[pos] = e
