@@ -45,7 +45,8 @@ def _row(label: str, rec: dict, wall: float) -> dict:
                hd=num(rec.get("height_diameter_deg")), line=num(line.get("angle_deg")),
                shape=rec.get("heap_shape", "?"), runs=rec.get("engine_runs"),
                fallback=num(fb.get("angle_deg")), ps=rec["particle_steps"],
-               pss=rec["particle_steps"] / wall if wall > 0 else nan)
+               pss=rec["particle_steps"] / wall if wall > 0 else nan,
+               profile=rec.get("engine_profile_s") or {})
     print(f"{label}: {row['n']} particles ({row['inserted']} inserted), {row['steps']} steps, "
           f"{row['sim_t']:.3f} s simulated ({row['stopped']}), wall {wall:.1f} s, "
           f"{row['pss']:.3g} particle-steps/s, {row['runs']} engine run(s), heap_shape {row['shape']}, "
@@ -88,7 +89,25 @@ def write_section(rows: list[dict], notes: list[str]) -> None:
                      f"{f2(r['aor'], '.2f')} | {f2(r['r2'], '.3f')} | {f2(r['hd'], '.2f')} | "
                      f"{f2(r['line'], '.2f')} |")
     lines += [""] + [f"- {n}" for n in notes] + [""]
+    lines += ["Where the wall time goes (`engine_profile_s` of each run's result.json: the "
+              "engine's phases, `Simulation.timings`; the rest is the scene: building it, "
+              "placing each batch in the funnel, the settled checks, measuring the heap):", "",
+              "| run | " + " | ".join(PROFILE_PHASES) + " | rest of the run | wall s |",
+              "|---|" + "---:|" * (len(PROFILE_PHASES) + 2)]
+    for r in rows:
+        if not r["profile"]:
+            continue
+        cells = [f"{r['profile'].get(k, 0.0):.1f} ({r['profile'].get(k, 0.0) / r['wall']:.0%})"
+                 for k in PROFILE_PHASES]
+        rest = r["wall"] - sum(r["profile"].get(k, 0.0) for k in PROFILE_PHASES)
+        lines.append(f"| {r['label']} | " + " | ".join(cells)
+                     + f" | {rest:.1f} ({rest / r['wall']:.0%}) | {r['wall']:.1f} |")
+    lines.append("")
     update_section(SECTION, "\n".join(lines))
+
+
+#: The engine phases of the profile table (demcal.dem.simulation.PHASES).
+PROFILE_PHASES = ("pair_forces", "gather", "drift", "rebuild", "insert")
 
 
 def main() -> None:
