@@ -180,36 +180,36 @@ def build_pairs(x, radius, active, lo, cell_size, dims, reach,
         if cell_of[p] >= 0:
             found[p] = _half_partners(p, x, radius, reach, cell_of, cell_start, items, rank,
                                       nx, ny, nz, buf, p)
-    # file each pair under its smaller index (serial: rows are written by many searches)
+    # file each pair under its smaller index (serial: rows are written by many searches);
+    # sweep 0 counts the rows, sweep 1 fills them
     counts = np.zeros(n + 1, np.int64)
-    wide = np.empty((1, 0), np.int64)
-    for p in range(n):
-        m = found[p]
-        if m > PAIR_BUFFER:
-            wide = np.empty((1, m), np.int64)
-            _half_partners(p, x, radius, reach, cell_of, cell_start, items, rank,
-                           nx, ny, nz, wide, 0)
-        for q in range(m):
-            j = buf[p, q] if m <= PAIR_BUFFER else wide[0, q]
-            counts[min(p, j) + 1] += 1
-    for i in range(n):
-        counts[i + 1] += counts[i]
+    pi = np.empty(0, np.int64)
+    pj = np.empty(0, np.int64)
+    fill = np.empty(0, np.int64)
+    for sweep in range(2):
+        if sweep == 1:
+            for i in range(n):
+                counts[i + 1] += counts[i]
+            pi = np.empty(counts[n], np.int64)
+            pj = np.empty(counts[n], np.int64)
+            fill = counts[:n].copy()
+        for p in range(n):
+            m = found[p]
+            row = buf[p]
+            if m > PAIR_BUFFER:          # more than the buffer held: search it again
+                wide = np.empty((1, m), np.int64)
+                _half_partners(p, x, radius, reach, cell_of, cell_start, items, rank,
+                               nx, ny, nz, wide, 0)
+                row = wide[0]
+            for q in range(m):
+                i = min(p, row[q])
+                if sweep == 0:
+                    counts[i + 1] += 1
+                else:
+                    pi[fill[i]] = i
+                    pj[fill[i]] = max(p, row[q])
+                    fill[i] += 1
     n_pairs = counts[n]
-    pi = np.empty(n_pairs, np.int64)
-    pj = np.empty(n_pairs, np.int64)
-    fill = counts[:n].copy()
-    for p in range(n):
-        m = found[p]
-        if m > PAIR_BUFFER:
-            wide = np.empty((1, m), np.int64)
-            _half_partners(p, x, radius, reach, cell_of, cell_start, items, rank,
-                           nx, ny, nz, wide, 0)
-        for q in range(m):
-            j = buf[p, q] if m <= PAIR_BUFFER else wide[0, q]
-            i = min(p, j)
-            pi[fill[i]] = i
-            pj[fill[i]] = max(p, j)
-            fill[i] += 1
     hist = np.zeros((n_pairs, old_hist.shape[1]), np.float64)
     pre = np.empty((n_pairs, old_pre.shape[1]), np.float64)
     for i in prange(n):
@@ -328,6 +328,10 @@ def _wall_candidate(x, i, r, lim, e, kind, params, bounds):
     return dist < lim and dist > -r
 
 
+#: Wall-element candidates per particle the wall search keeps between its two sweeps.
+WALL_BUFFER = 8
+
+
 @numba.njit(cache=True, parallel=True, error_model="numpy")
 def build_wall_pairs(x, radius, active, kind, params, bounds, reach,
                      old_start, old_e, old_hist, lo, cell_size, dims):
@@ -348,6 +352,9 @@ def build_wall_pairs(x, radius, active, kind, params, bounds, reach,
     glob, cstart, citems = bin_wall_elements(bounds, r_max + reach, lo, cell_size, dims)
     nx, ny, nz = dims[0], dims[1], dims[2]
     counts = np.zeros(n + 1, np.int64)
+    # the first sweep keeps up to WALL_BUFFER candidates per particle, so the second copies
+    # them instead of testing every element again
+    buf = np.empty((n, WALL_BUFFER), np.int64)
     for sweep in range(2):
         if sweep == 1:
             for i in range(n):
@@ -359,6 +366,12 @@ def build_wall_pairs(x, radius, active, kind, params, bounds, reach,
             hist = np.zeros((0, old_hist.shape[1]), np.float64)
         for i in prange(n):
             if not active[i]:
+                continue
+            if sweep == 1 and counts[i + 1] - counts[i] <= WALL_BUFFER:
+                for q in range(counts[i + 1] - counts[i]):
+                    elem[counts[i] + q] = buf[i, q]
+                    _carry_history(hist, counts[i] + q, old_start, old_e, old_hist, i,
+                                   buf[i, q])
                 continue
             r = radius[i]
             lim = r + reach
@@ -382,6 +395,8 @@ def build_wall_pairs(x, radius, active, kind, params, bounds, reach,
                 if not _wall_candidate(x, i, r, lim, e, kind, params, bounds):
                     continue
                 if sweep == 0:
+                    if found < WALL_BUFFER:
+                        buf[i, found] = e
                     found += 1
                 else:
                     elem[pos] = e
