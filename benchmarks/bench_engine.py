@@ -281,11 +281,12 @@ def lammps_version(log):
 
 
 def table(rows):
-    head = ("| engine | steps | wall time (s) | particle-steps/s | contacts/particle "
-            "(JKR range) | contacts/particle (overlap > 0) | notes |\n"
-            "|---|---:|---:|---:|---:|---:|---|")
+    head = ("| engine | steps | wall time (s) | particle-steps/s (median) | range | "
+            "contacts/particle (JKR range) | contacts/particle (overlap > 0) | notes |\n"
+            "|---|---:|---:|---:|---|---:|---:|---|")
     body = [
         f"| {r['engine']} | {r['steps']} | {r['wall_s']:.2f} | {r['pps']:.3g} | "
+        f"{r.get('pps_min', r['pps']):.3g}-{r.get('pps_max', r['pps']):.3g} | "
         f"{r['contacts_range']:.2f} | {r['contacts_overlap']:.2f} | {r['note']} |"
         for r in rows
     ]
