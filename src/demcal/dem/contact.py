@@ -246,6 +246,54 @@ def tangential_mindlin(xix: float, xiy: float, xiz: float,
     return fx, fy, fz, xix, xiy, xiz
 
 
+#: A stored spring is rotated into the tangent plane only when its normal part would
+#: change the force by more than this fraction of the cap (LAMMPS's GRANULAR EPSILON).
+SLIDER_ROTATE_EPSILON = 1e-10
+
+
+@numba.njit(cache=True, inline="always")
+def spring_dashpot_slider(sx: float, sy: float, sz: float,
+                          nx: float, ny: float, nz: float,
+                          vx: float, vy: float, vz: float,
+                          k: float, c: float, cap: float, dt: float
+                          ) -> tuple[float, float, float, float, float, float]:
+    """LAMMPS's history spring with a dashpot and a slider (``tangential mindlin``,
+    ``rolling sds``; ``gran_sub_mod_tangential.cpp``, ``gran_sub_mod_rolling.cpp``).
+
+    ``s`` is the stored displacement (m), ``n`` the plane's normal, ``v`` the relative
+    velocity in the plane (m/s), ``k`` the stiffness (N/m), ``c`` the dashpot (N·s/m),
+    ``cap`` the slider's limit (N). The spring is rotated into the plane (keeping its
+    length) only when its normal part matters (|s·n| k > :data:`SLIDER_ROTATE_EPSILON`
+    cap), then advanced by v dt; G = k s + c v. If |G| > cap, G is scaled to the cap and
+    s reset so that spring plus dashpot carry it, s = (G - c v)/k (G = 0 when s = 0 or
+    k = 0). Returns ``(G, s_new)`` components; the caller applies its sign (the
+    tangential force is +G, the rolling pseudo-force -G).
+    """
+    if abs(sx * nx + sy * ny + sz * nz) * k > SLIDER_ROTATE_EPSILON * cap:
+        sx, sy, sz = rotate_into_tangent_plane(sx, sy, sz, nx, ny, nz)
+    sx += vx * dt
+    sy += vy * dt
+    sz += vz * dt
+    gx = k * sx + c * vx
+    gy = k * sy + c * vy
+    gz = k * sz + c * vz
+    g2 = gx * gx + gy * gy + gz * gz
+    if g2 > cap * cap:
+        if sx * sx + sy * sy + sz * sz != 0.0 and k > 0.0:
+            scale = cap / math.sqrt(g2)
+            gx *= scale
+            gy *= scale
+            gz *= scale
+            sx = (gx - c * vx) / k
+            sy = (gy - c * vy) / k
+            sz = (gz - c * vz) / k
+        else:
+            gx = 0.0
+            gy = 0.0
+            gz = 0.0
+    return gx, gy, gz, sx, sy, sz
+
+
 @numba.njit(cache=True, inline="always")
 def rolling_type_c(mx: float, my: float, mz: float,
                    nx: float, ny: float, nz: float,

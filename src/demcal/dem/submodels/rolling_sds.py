@@ -4,15 +4,14 @@ With n_L = -n (LAMMPS's normal, from j to i) the rolling velocity is
 v_rl = R* (ω_i - ω_j) × n_L (Wang et al. 2015, eq. 31); the rolling displacement ψ (m, in
 the history) is rotated into the tangent plane (when its normal part matters) and
 advanced by v_rl dt; the pseudo-force F_r = -k_roll ψ - γ_roll v_rl is capped at
-μ_roll F_crit (then ψ is reset so that spring plus dashpot carry the cap). The torque on i
+μ_roll F_crit (then ψ is reset so that spring plus dashpot carry the cap;
+:func:`demcal.dem.contact.spring_dashpot_slider`). The torque on i
 is R* n_L × F_r (j gets its negative). ψ does not change sign when i and j swap.
 """
 
-import math
-
 import numba
 
-from demcal.dem.contact import rotate_into_tangent_plane
+from demcal.dem.contact import spring_dashpot_slider
 from demcal.dem.slots import Param, SubModel
 
 MODEL = SubModel("rolling", "sds", __name__,
@@ -21,8 +20,6 @@ MODEL = SubModel("rolling", "sds", __name__,
                          Param("rolling_friction", doc="μ_roll")),
                  history=(1.0, 1.0, 1.0),
                  doc="LAMMPS sds: spring-dashpot-slider on the rolling displacement")
-
-_EPSILON = 1e-10
 
 
 @numba.njit(cache=True, inline="always")
@@ -35,32 +32,13 @@ def torque(nx, ny, nz, wrx, wry, wrz, a, e_eff, r_eff, i_roll, f_crit, dt,
     vx = r_eff * (wry * lz - wrz * ly)
     vy = r_eff * (wrz * lx - wrx * lz)
     vz = r_eff * (wrx * ly - wry * lx)
-    cap = mu_roll * f_crit
-    px = h[k, o]
-    py = h[k, o + 1]
-    pz = h[k, o + 2]
-    if abs(px * lx + py * ly + pz * lz) * k_roll > _EPSILON * cap:
-        px, py, pz = rotate_into_tangent_plane(px, py, pz, lx, ly, lz)
-    px += vx * dt
-    py += vy * dt
-    pz += vz * dt
-    fx = -k_roll * px - gamma_roll * vx
-    fy = -k_roll * py - gamma_roll * vy
-    fz = -k_roll * pz - gamma_roll * vz
-    f2 = fx * fx + fy * fy + fz * fz
-    if f2 > cap * cap:
-        if px * px + py * py + pz * pz != 0.0 and k_roll > 0.0:
-            s = cap / math.sqrt(f2)
-            px = -(s * fx + gamma_roll * vx) / k_roll
-            py = -(s * fy + gamma_roll * vy) / k_roll
-            pz = -(s * fz + gamma_roll * vz) / k_roll
-            fx *= s
-            fy *= s
-            fz *= s
-        else:
-            fx = 0.0
-            fy = 0.0
-            fz = 0.0
+    # the pseudo-force is F_r = -(k_roll ψ + γ_roll v_rl)
+    gx, gy, gz, px, py, pz = spring_dashpot_slider(
+        h[k, o], h[k, o + 1], h[k, o + 2], lx, ly, lz, vx, vy, vz,
+        k_roll, gamma_roll, mu_roll * f_crit, dt)
+    fx = -gx
+    fy = -gy
+    fz = -gz
     h[k, o] = px
     h[k, o + 1] = py
     h[k, o + 2] = pz
