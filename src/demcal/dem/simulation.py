@@ -503,17 +503,32 @@ class Simulation:
         self.n_rebuilds += 1
 
     def _new_pair_results(self, p: int) -> None:
-        """Zeroed per-pair result rows (see :mod:`demcal.dem.forces`) for ``p`` pairs.
-
-        ``_pf``, ``_pc``, ``_pa`` and ``_pm`` are views of its columns (force on i, n × F_t,
-        type-A magnitude, rolling torque on i; zeros when the rolling model has none).
-        """
+        """Zeroed per-pair result rows (see :mod:`demcal.dem.forces`) for ``p`` pairs."""
         width = PAIR_COLUMNS_TORQUE if self._rolling_torque else PAIR_COLUMNS
         self._pout = np.zeros((p, width))
-        self._pf = self._pout[:, 0:3]
-        self._pc = self._pout[:, 3:6]
-        self._pa = self._pout[:, 6]
-        self._pm = self._pout[:, 7:10] if self._rolling_torque else np.zeros((p, 3))
+
+    # the columns of the last step's pair results (diagnostics and tests)
+    @property
+    def _pf(self) -> np.ndarray:
+        """Force on i per pair, N (P, 3)."""
+        return self._pout[:, 0:3]
+
+    @property
+    def _pc(self) -> np.ndarray:
+        """n × F_t per pair, N (P, 3): the tangential torque on i is R_i n × F_t."""
+        return self._pout[:, 3:6]
+
+    @property
+    def _pa(self) -> np.ndarray:
+        """Type-A rolling magnitude μ_r F_crit per pair, N (P,)."""
+        return self._pout[:, 6]
+
+    @property
+    def _pm(self) -> np.ndarray:
+        """Rolling torque on i per pair, N·m (P, 3); zeros when the rolling model has none."""
+        if self._rolling_torque:
+            return self._pout[:, 7:10]
+        return np.zeros((self._pout.shape[0], 3))
 
     def _forces(self, first: bool = False, drift_next: bool = False):
         dt_hist = 0.0 if first else self.dt
