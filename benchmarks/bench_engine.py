@@ -48,6 +48,7 @@ from pathlib import Path
 
 from results import RESULTS, update_section  # benchmarks/results.py
 
+import numba
 import numpy as np
 from scipy.spatial import cKDTree
 
@@ -55,7 +56,7 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent / "src"))
 
 from demcal.dem.materials import InteractionPair, Material, damping_beta  # noqa: E402
-from demcal.dem.simulation import ParticleSet, Simulation  # noqa: E402
+from demcal.dem.simulation import PHASES, ParticleSet, Simulation  # noqa: E402
 from demcal.dem.walls import PlaneWall  # noqa: E402
 
 PACKING = HERE / "data" / "packing_50000.npz"
@@ -436,7 +437,7 @@ def main():
     quiet = max(load_before[0], load_after[0]) <= ncpu
     lines = [
         f"Run {stamp} on {ncpu} CPU cores ({cpu}), Python {platform.python_version()}, numba "
-        f"{numba_version()}; `python benchmarks/bench_engine.py --steps {args.steps} "
+        f"{numba.__version__}; `python benchmarks/bench_engine.py --steps {args.steps} "
         f"--repeat {args.repeat}`; load average (1 min) {load_before[0]:.1f} before, "
         f"{load_after[0]:.1f} after"
         + ("." if quiet else " (above the core count: other work shared the cores; "
@@ -483,13 +484,7 @@ def main():
 
 
 #: The phases of the profile table (``Simulation.timings`` plus "other").
-PROFILE_PHASES = ("pair_forces", "gather", "drift", "rebuild", "other")
-
-
-def numba_version() -> str:
-    import numba
-
-    return numba.__version__
+PROFILE_PHASES = (*PHASES, "other")
 
 
 if __name__ == "__main__":

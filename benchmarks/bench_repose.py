@@ -28,6 +28,7 @@ from pathlib import Path
 from results import RESULTS, update_section  # benchmarks/results.py
 
 from demcal.config.repose import build_config
+from demcal.dem.simulation import PHASES as PROFILE_PHASES
 from demcal.scenes.repose import run_repose
 
 SECTION = "bench_repose.py"
@@ -105,9 +106,6 @@ def write_section(rows: list[dict], notes: list[str]) -> None:
     lines.append("")
     update_section(SECTION, "\n".join(lines))
 
-
-#: The engine phases of the profile table (demcal.dem.simulation.PHASES).
-PROFILE_PHASES = ("pair_forces", "gather", "drift", "rebuild", "insert")
 
 
 def main() -> None:
