@@ -92,6 +92,11 @@ def finite_or_none(x: Any) -> float | None:
     return float(x) if math.isfinite(x) else None
 
 
+#: The AoR responses a measured heap gives, degrees: the Gaussian inflection method, arctan
+#: 2H/D, and the line fit of the flanks (what :func:`heap_responses` returns).
+HEAP_RESPONSES = ("angle_deg", "height_diameter_deg", "line_fit_deg")
+
+
 def heap_responses(summary: dict) -> tuple[dict[str, float | None], dict[str, str]]:
     """The three AoR responses of a measured heap (degrees) and why any is missing.
 

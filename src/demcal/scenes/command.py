@@ -39,7 +39,7 @@ import numpy as np
 from demcal.config.campaign import CommandSettings, resolve_path
 from demcal.config.repose import parse_set
 from demcal.errors import InputError, SimulationError
-from demcal.scenes.base import finite_or_none, heap_responses
+from demcal.scenes.base import HEAP_RESPONSES, finite_or_none, heap_responses
 
 STDERR_TAIL_LINES = 6
 STDERR_TAIL_CHARS = 400
@@ -84,7 +84,7 @@ class CommandScene:
     name = "command"
     table = "command"
     config_model = CommandSettings
-    responses = ("angle_deg", "height_diameter_deg", "line_fit_deg")
+    responses = HEAP_RESPONSES
     default_response = "angle_deg"
 
     def responses_of(self, settings: CommandSettings) -> tuple[str, ...]:

@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Sequence
 
 from demcal.config.campaign import BaseRepose, check_repose_base, repose_for, repose_parameter_keys
-from demcal.scenes.base import heap_responses
+from demcal.scenes.base import HEAP_RESPONSES, heap_responses
 
 
 class ReposeScene:
@@ -26,7 +26,7 @@ class ReposeScene:
     name = "repose"
     table = "base"
     config_model = BaseRepose
-    responses = ("angle_deg", "height_diameter_deg", "line_fit_deg")
+    responses = HEAP_RESPONSES
     default_response = "angle_deg"
 
     def parameter_keys(self, settings: BaseRepose) -> frozenset[str]:
