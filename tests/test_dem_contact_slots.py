@@ -46,8 +46,10 @@ def two_spheres(contact, *, registry=None, extra=()):
     parts = ParticleSet(np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 2 * R + 1e-5]]), np.full(2, R), "m")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        return Simulation([MAT], [pair], parts, dt=1e-7, gravity=(0, 0, 0), contact=contact,
-                          registry=registry, skin=0.2 * R)
+        sim = Simulation([MAT], [pair], parts, dt=1e-7, gravity=(0, 0, 0), contact=contact,
+                         registry=registry, skin=0.2 * R)
+    sim.record_pair_forces = True      # normal_forces reads the pair's row
+    return sim
 
 
 def normal_forces(sim, deltas):

@@ -68,6 +68,7 @@ def test_energy_conserved_without_damping_and_friction():
     sim = Simulation([RUBBER, STEEL], pairs(1.0, 0.0, 0.0, 0.0),
                      ParticleSet(pos, np.full(len(pos), R), "rubber", velocity=vel), walls,
                      dt_rayleigh_fraction=0.02)
+    sim.record_pair_forces = True      # to count the samples with pair contacts
     e0 = total_energy(sim, walls)
     worst = 0.0
     contacts = 0

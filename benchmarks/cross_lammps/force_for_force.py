@@ -160,6 +160,7 @@ def run_demcal(path: Path_, law: Law, contact="lammps_jkr") -> dict:
                          contact=contact, skin=0.2e-3)
     f_i = np.zeros((path.steps, 3))
     t_i = np.zeros((path.steps, 3))
+    sim.record_pair_forces = True      # the pair's own row: force and torques on i
     threads = sim._threads(1)
     threads.__enter__()
     for s in range(path.steps):

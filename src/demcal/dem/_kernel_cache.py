@@ -15,7 +15,8 @@ from pathlib import Path
 
 _HERE = Path(__file__).resolve().parent
 #: Sources whose code ends up inside cached kernels of this package.
-_SOURCES = ("contact.py", "forces.py", "integrate.py", "neighbors.py", "walls.py", "slots.py")
+_SOURCES = ("contact.py", "forces.py", "integrate.py", "neighbors.py", "pair_blocks.py", "walls.py",
+            "slots.py")
 _STAMP = "demcal_kernels.sha256"
 
 

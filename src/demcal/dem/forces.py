@@ -1,18 +1,21 @@
-"""Force loops: a flat, race-free loop over candidate pairs, then a per-particle gather.
+"""Force loops: a race-free loop over candidate pairs into per-particle sums, then a
+per-particle pass.
 
-Pass 1 (:func:`pair_forces`, parallel over pairs) evaluates every particle pair once and
-stores its results in one row per pair (``out``, P × 7 or P × 10): the force on i
-(columns 0-2), n × F_t (3-5; the torque of the tangential force on i is R_i n × F_t and
-on j R_j n × F_t), the type-A rolling magnitude μ_r F_rep (6) and, when the rolling
-model has one (:data:`PAIR_COLUMNS_TORQUE` columns), the rolling torque on i (7-9; j gets
-its negative). One row a pair keeps what the gather reads of a pair on one or two cache
-lines. No two iterations write to the same place.
+Pass 1 (:func:`pair_forces`) evaluates every particle pair once and adds its force, its
+torques and its type-A rolling magnitude to both particles' accumulators (``acc``, N × 7).
+The pairs run in blocks of consecutive particles, coloured so that the blocks of one
+colour touch disjoint particles (:mod:`demcal.dem.pair_blocks`): each colour is a parallel
+loop, no two iterations write to the same place, and every particle's sum has an order
+fixed by the pair list, whatever the thread count. On request the pair loop also records
+one row per pair (``out``, P × 7 or P × 10; diagnostics and tests): the force on i
+(columns 0-2), n × F_t (3-5; the tangential torque on i is R_i n × F_t, on j R_j n × F_t),
+the type-A rolling magnitude μ_r F_rep (6) and, when the rolling model has one
+(:data:`PAIR_COLUMNS_TORQUE` columns), the rolling torque on i (7-9; j gets its negative).
 
-Pass 2 (:func:`gather`, parallel over particles) sums, for each particle, its pairs as
-first member (a contiguous CSR range) and as second member (through the reverse CSR
-index), evaluates its wall contacts (each particle owns its wall candidates, so this is
-race-free too), applies gravity and type-A rolling friction, and finishes the
-velocity-Verlet step with the second half kick.
+Pass 2 (:func:`gather`, parallel over particles) reads and clears each particle's pair sums,
+evaluates its wall contacts (each particle owns its wall candidates, so this is race-free
+too), applies gravity and type-A rolling friction, and finishes the velocity-Verlet step
+with the second half kick.
 
 The contact law is composed by :func:`contact` from the five sub-model slots of
 :mod:`demcal.dem.slots`; ``models`` holds the chosen id per slot and the loops call only
@@ -43,7 +46,9 @@ from demcal.dem.walls import TRIANGLE, wall_distance
 #: for the gather and drift: with this set combined numba's ``math.isfinite`` no longer
 #: sees a NaN (checked), and the two must stay bit-identical to each other.
 FASTMATH = {"reassoc", "contract", "arcp", "afn", "nsz"}
-#: Columns of the per-pair result row without and with a rolling contact torque.
+#: Columns of a particle's pair accumulator: force (3), torque (3), type-A magnitude.
+ACC_COLUMNS = 7
+#: Columns of the per-pair diagnostic row without and with a rolling contact torque.
 PAIR_COLUMNS = 7
 PAIR_COLUMNS_TORQUE = 10
 #: Per-pair constants set at rebuilds (``pre``): the normal model's constant, its reach,
@@ -82,61 +87,153 @@ def contact(models, t, mi, mj, h, k, delta, nx, ny, nz, vx, vy, vz, wrx, wry, wr
     return True, f_n, ftx, fty, ftz, mcx, mcy, mcz, t_a
 
 
+@numba.njit(cache=True, inline="always")
+def _pair_force(k, i, j, x, v, w, radius, mass, mat, table, pre, hist, models, dt):
+    """Pair ``k`` = (i, j): ``(touch, F_i (3), n × F_t (3), T_a, M_i (3))``.
+
+    F_i is the force on i (j gets -F_i), n × F_t the cross product whose R-multiples are the
+    tangential torques (R_i n × F_t on i, R_j n × F_t on j), T_a the type-A rolling
+    magnitude per unit radius, M_i the rolling torque on i (j gets -M_i). Updates the
+    pair's history; zeroes it when the pair is out of contact.
+    """
+    dx = x[j, 0] - x[i, 0]
+    dy = x[j, 1] - x[i, 1]
+    dz = x[j, 2] - x[i, 2]
+    d = math.sqrt(dx * dx + dy * dy + dz * dz)
+    ri = radius[i]
+    rj = radius[j]
+    delta = ri + rj - d
+    # quick range test first (the reach beyond touch, set at the rebuild): most
+    # candidates of a loose region are out of range
+    if d > 0.0 and delta >= -pre[k, 1]:
+        r_eff = ri * rj / (ri + rj)
+        inv = 1.0 / d
+        nx = dx * inv
+        ny = dy * inv
+        nz = dz * inv
+        # velocity of j's surface point relative to i's: v_j - v_i - (R_i ω_i + R_j ω_j) × n
+        ox = ri * w[i, 0] + rj * w[j, 0]
+        oy = ri * w[i, 1] + rj * w[j, 1]
+        oz = ri * w[i, 2] + rj * w[j, 2]
+        vx = v[j, 0] - v[i, 0] - (oy * nz - oz * ny)
+        vy = v[j, 1] - v[i, 1] - (oz * nx - ox * nz)
+        vz = v[j, 2] - v[i, 2] - (ox * ny - oy * nx)
+        m_eff = mass[i] * mass[j] / (mass[i] + mass[j])
+        touch, f_n, ftx, fty, ftz, mcx, mcy, mcz, t_a = contact(
+            models, table, mat[i], mat[j], hist, k, delta, nx, ny, nz, vx, vy, vz,
+            w[i, 0] - w[j, 0], w[i, 1] - w[j, 1], w[i, 2] - w[j, 2],
+            r_eff, m_eff, pre[k, 2], pre[k, 0], dt)
+        if touch:
+            return (True, ftx - f_n * nx, fty - f_n * ny, ftz - f_n * nz,
+                    ny * ftz - nz * fty, nz * ftx - nx * ftz, nx * fty - ny * ftx, t_a,
+                    mcx, mcy, mcz)
+    for h in range(hist.shape[1]):
+        hist[k, h] = 0.0
+    return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+
+
+@numba.njit(cache=True, inline="always")
+def _record(out, k, touch, fx, fy, fz, cx, cy, cz, ta, mx, my, mz):
+    """Write pair ``k``'s results into its diagnostic row (module docstring's columns)."""
+    if not touch:
+        for h in range(out.shape[1]):
+            out[k, h] = 0.0
+        return
+    out[k, 0] = fx
+    out[k, 1] = fy
+    out[k, 2] = fz
+    out[k, 3] = cx
+    out[k, 4] = cy
+    out[k, 5] = cz
+    out[k, 6] = ta
+    if out.shape[1] >= PAIR_COLUMNS_TORQUE:
+        out[k, 7] = mx
+        out[k, 8] = my
+        out[k, 9] = mz
+
+
 @numba.njit(cache=True, parallel=True, error_model="numpy", fastmath=FASTMATH)
-def pair_forces(x, v, w, radius, mass, mat, table, pi, pj, pre, hist, out,
-                models, dt):
-    """Evaluate every candidate pair once; results per pair (see module docstring)."""
-    torque = out.shape[1] >= PAIR_COLUMNS_TORQUE
-    for k in prange(pi.shape[0]):
-        i = pi[k]
+def pair_forces(x, v, w, radius, mass, mat, table, start, pi, pj, block, colours, spill, pre,
+                hist, acc, out, models, dt):
+    """Evaluate every candidate pair once and add its results to both particles' ``acc``.
+
+    ``acc`` (N, :data:`ACC_COLUMNS`: force, torque, type-A magnitude; zero on entry, the
+    gather reads and clears it). The pairs run block by block in ``colours`` parallel
+    sweeps and the ``spill`` pairs serially after them (:mod:`demcal.dem.pair_blocks`), so
+    no two iterations write to the same place and each particle's sum has a fixed order.
+    With ``out`` of one row per pair (else 0 rows) each pair's results are also recorded
+    there (diagnostics).
+    """
+    n = x.shape[0]
+    record = out.shape[0] > 0
+    n_blocks = (n + block - 1) // block
+    for c in range(colours):
+        for q in prange((n_blocks - c + colours - 1) // colours):
+            b = c + q * colours
+            lim = (b + colours) * block
+            for i in range(b * block, min(b * block + block, n)):
+                ri = radius[i]
+                fx = 0.0
+                fy = 0.0
+                fz = 0.0
+                tx = 0.0
+                ty = 0.0
+                tz = 0.0
+                ta = 0.0
+                for k in range(start[i], start[i + 1]):
+                    j = pj[k]
+                    if j >= lim:
+                        continue                # a spill pair: added after the colours
+                    touch, px, py, pz, cx, cy, cz, pa, mx, my, mz = _pair_force(
+                        k, i, j, x, v, w, radius, mass, mat, table, pre, hist, models, dt)
+                    if touch:
+                        rj = radius[j]
+                        fx += px
+                        fy += py
+                        fz += pz
+                        tx += ri * cx + mx
+                        ty += ri * cy + my
+                        tz += ri * cz + mz
+                        ta += pa
+                        acc[j, 0] -= px
+                        acc[j, 1] -= py
+                        acc[j, 2] -= pz
+                        acc[j, 3] += rj * cx - mx
+                        acc[j, 4] += rj * cy - my
+                        acc[j, 5] += rj * cz - mz
+                        acc[j, 6] += pa
+                    if record:
+                        _record(out, k, touch, px, py, pz, cx, cy, cz, pa, mx, my, mz)
+                acc[i, 0] += fx
+                acc[i, 1] += fy
+                acc[i, 2] += fz
+                acc[i, 3] += tx
+                acc[i, 4] += ty
+                acc[i, 5] += tz
+                acc[i, 6] += ta
+    for s in range(spill.shape[0]):
+        k = spill[s]
         j = pj[k]
-        dx = x[j, 0] - x[i, 0]
-        dy = x[j, 1] - x[i, 1]
-        dz = x[j, 2] - x[i, 2]
-        d = math.sqrt(dx * dx + dy * dy + dz * dz)
-        ri = radius[i]
-        rj = radius[j]
-        delta = ri + rj - d
-        touch = False
-        # quick range test first (the reach beyond touch, set at the rebuild): most
-        # candidates of a loose region are out of range
-        if d > 0.0 and delta >= -pre[k, 1]:
-            mi = mat[i]
-            mj = mat[j]
-            r_eff = ri * rj / (ri + rj)
-            inv = 1.0 / d
-            nx = dx * inv
-            ny = dy * inv
-            nz = dz * inv
-            # velocity of j's surface point relative to i's: v_j - v_i - (R_i ω_i + R_j ω_j) × n
-            ox = ri * w[i, 0] + rj * w[j, 0]
-            oy = ri * w[i, 1] + rj * w[j, 1]
-            oz = ri * w[i, 2] + rj * w[j, 2]
-            vx = v[j, 0] - v[i, 0] - (oy * nz - oz * ny)
-            vy = v[j, 1] - v[i, 1] - (oz * nx - ox * nz)
-            vz = v[j, 2] - v[i, 2] - (ox * ny - oy * nx)
-            m_eff = mass[i] * mass[j] / (mass[i] + mass[j])
-            touch, f_n, ftx, fty, ftz, mcx, mcy, mcz, t_a = contact(
-                models, table, mi, mj, hist, k, delta, nx, ny, nz, vx, vy, vz,
-                w[i, 0] - w[j, 0], w[i, 1] - w[j, 1], w[i, 2] - w[j, 2],
-                r_eff, m_eff, pre[k, 2], pre[k, 0], dt)
-            if touch:
-                out[k, 0] = ftx - f_n * nx
-                out[k, 1] = fty - f_n * ny
-                out[k, 2] = ftz - f_n * nz
-                out[k, 3] = ny * ftz - nz * fty
-                out[k, 4] = nz * ftx - nx * ftz
-                out[k, 5] = nx * fty - ny * ftx
-                out[k, 6] = t_a
-                if torque:
-                    out[k, 7] = mcx
-                    out[k, 8] = mcy
-                    out[k, 9] = mcz
-        if not touch:
-            for h in range(hist.shape[1]):
-                hist[k, h] = 0.0
-            for h in range(out.shape[1]):
-                out[k, h] = 0.0
+        i = pi[k]
+        touch, px, py, pz, cx, cy, cz, pa, mx, my, mz = _pair_force(
+            k, i, j, x, v, w, radius, mass, mat, table, pre, hist, models, dt)
+        if touch:
+            acc[i, 0] += px
+            acc[i, 1] += py
+            acc[i, 2] += pz
+            acc[i, 3] += radius[i] * cx + mx
+            acc[i, 4] += radius[i] * cy + my
+            acc[i, 5] += radius[i] * cz + mz
+            acc[i, 6] += pa
+            acc[j, 0] -= px
+            acc[j, 1] -= py
+            acc[j, 2] -= pz
+            acc[j, 3] += radius[j] * cx - mx
+            acc[j, 4] += radius[j] * cy - my
+            acc[j, 5] += radius[j] * cz - mz
+            acc[j, 6] += pa
+        if record:
+            _record(out, k, touch, px, py, pz, cx, cy, cz, pa, mx, my, mz)
 
 
 #: Two triangle contacts of one mesh are the same contact when their normals differ by less
@@ -214,7 +311,7 @@ def _redundant_triangle_contact(q, i, x, ri, w_start, w_elem, w_kind, w_params, 
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")
 def gather(x, v, w, acc, alpha, radius, mass, inertia, mat, fixed, active, table, gravity,
-           start, rev_start, rev, pout,
+           acc_pair,
            w_start, w_elem, w_hist, w_kind, w_params, w_mat, w_wall,
            models, dt, kick, drift_next, x_ref, lo, hi):
     """Sum forces and torques per particle, add walls, gravity and type-A rolling; kick.
@@ -227,7 +324,6 @@ def gather(x, v, w, acc, alpha, radius, mass, inertia, mat, fixed, active, table
     what :func:`~demcal.dem.integrate.drift` returns; otherwise zeros.
     """
     half = 0.5 * dt
-    torque = pout.shape[1] >= PAIR_COLUMNS_TORQUE
     max_d2 = 0.0
     max_v2 = 0.0
     n_bad = 0
@@ -240,40 +336,16 @@ def gather(x, v, w, acc, alpha, radius, mass, inertia, mat, fixed, active, table
                 acc[i, h] = 0.0
                 alpha[i, h] = 0.0
         ri = radius[i]
-        fx = 0.0
-        fy = 0.0
-        fz = 0.0
-        tx = 0.0
-        ty = 0.0
-        tz = 0.0
-        ta = 0.0
-        for k in range(start[i], start[i + 1]):
-            fx += pout[k, 0]
-            fy += pout[k, 1]
-            fz += pout[k, 2]
-            if torque:
-                tx += ri * pout[k, 3] + pout[k, 7]
-                ty += ri * pout[k, 4] + pout[k, 8]
-                tz += ri * pout[k, 5] + pout[k, 9]
-            else:
-                tx += ri * pout[k, 3]
-                ty += ri * pout[k, 4]
-                tz += ri * pout[k, 5]
-            ta += pout[k, 6]
-        for q in range(rev_start[i], rev_start[i + 1]):
-            k = rev[q]
-            fx -= pout[k, 0]
-            fy -= pout[k, 1]
-            fz -= pout[k, 2]
-            if torque:
-                tx += ri * pout[k, 3] - pout[k, 7]
-                ty += ri * pout[k, 4] - pout[k, 8]
-                tz += ri * pout[k, 5] - pout[k, 9]
-            else:
-                tx += ri * pout[k, 3]
-                ty += ri * pout[k, 4]
-                tz += ri * pout[k, 5]
-            ta += pout[k, 6]
+        # the pairs' sums (pair_forces), read and cleared for the next step
+        fx = acc_pair[i, 0]
+        fy = acc_pair[i, 1]
+        fz = acc_pair[i, 2]
+        tx = acc_pair[i, 3]
+        ty = acc_pair[i, 4]
+        tz = acc_pair[i, 5]
+        ta = acc_pair[i, 6]
+        for h in range(ACC_COLUMNS):
+            acc_pair[i, h] = 0.0
         mi = mat[i]
         for q in range(w_start[i], w_start[i + 1]):
             e = w_elem[q]

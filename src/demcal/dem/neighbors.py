@@ -218,23 +218,6 @@ def build_pairs(x, radius, active, lo, cell_size, dims, reach,
     return counts, pi, pj, hist, pre
 
 
-@numba.njit(cache=True)
-def reverse_index(n, pj):
-    """CSR index of the pairs by their second member: ``(rev_start (n + 1), rev_pairs)``."""
-    rev_start = np.zeros(n + 1, np.int64)
-    for k in range(pj.shape[0]):
-        rev_start[pj[k] + 1] += 1
-    for i in range(n):
-        rev_start[i + 1] += rev_start[i]
-    fill = rev_start[:n].copy()
-    rev = np.empty(pj.shape[0], np.int64)
-    for k in range(pj.shape[0]):
-        j = pj[k]
-        rev[fill[j]] = k
-        fill[j] += 1
-    return rev_start, rev
-
-
 #: A wall element whose bounds span more cells than this is tested by every particle
 #: (through its bounding box) instead of being binned (:func:`bin_wall_elements`).
 GLOBAL_WALL_CELLS = 512

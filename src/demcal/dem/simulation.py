@@ -29,13 +29,14 @@ import numpy as np
 
 from demcal.dem import io as dem_io
 from demcal.dem import slots
-from demcal.dem.forces import PAIR_COLUMNS, PAIR_COLUMNS_TORQUE, PAIR_CONSTANTS
+from demcal.dem.forces import ACC_COLUMNS, PAIR_COLUMNS, PAIR_COLUMNS_TORQUE, PAIR_CONSTANTS
 from demcal.dem.integrate import drift
 from demcal.dem.materials import (
     InteractionPair, Material, effective_radius, effective_shear_modulus,
     effective_youngs_modulus,
 )
-from demcal.dem.neighbors import build_pairs, build_wall_pairs, grid_for, reverse_index
+from demcal.dem.neighbors import build_pairs, build_wall_pairs, grid_for
+from demcal.dem.pair_blocks import COLOURS, SPILL_FRACTION, plan_blocks
 from demcal.dem.placement import OVERLAP_TOLERANCE, placement_problems
 from demcal.dem.walls import WallArrays, pack_walls
 from demcal.errors import InputError, SimulationError
@@ -374,6 +375,9 @@ class Simulation:
         self._pj = np.zeros(0, np.int64)
         self._hist = np.zeros((0, self.registry.n_history))
         self._pre = np.zeros((0, PAIR_CONSTANTS))
+        self._pacc = np.zeros((0, ACC_COLUMNS))     # per-particle pair sums, zero between steps
+        self._record = False
+        self._pout = np.zeros((0, PAIR_COLUMNS))
         self._wstart = np.zeros(n + 1, np.int64)
         self._welem = np.zeros(0, np.int64)
         self._whist = np.zeros((0, self.registry.n_history))
@@ -456,7 +460,14 @@ class Simulation:
         n = self._x.shape[0]
         cell = np.floor((self._x - lo) / size).astype(np.int64)
         cell = np.clip(cell, 0, dims - 1)
-        key = (cell[:, 2] * dims[1] + cell[:, 1]) * dims[0] + cell[:, 0]
+        # slabs across the axis whose most crowded slab holds the fewest particles first: a
+        # sphere's partners then lie within about two slabs' population of it in index,
+        # which sets the pair loop's block size (pair_blocks; a flat heap sliced
+        # horizontally would put ~5000 spheres in a slab, sliced vertically ~400)
+        act = cell[self._active]
+        crowd = [np.bincount(act[:, a], minlength=1).max() if len(act) else 0 for a in range(3)]
+        a, b, c = np.argsort(crowd, kind="stable")
+        key = (cell[:, a] * dims[b] + cell[:, b]) * dims[c] + cell[:, c]
         key[~self._active] = np.iinfo(np.int64).max     # removed particles last
         perm = np.argsort(key, kind="stable")           # new slot s holds old particle perm[s]
         if np.array_equal(perm, np.arange(n)):
@@ -490,7 +501,6 @@ class Simulation:
                                                dims, self._reach, self._start, self._pj,
                                                self._hist, self._pre)
         self._start, self._pi, self._pj, self._hist = start, pi, pj, hist
-        self._rev_start, self._rev = reverse_index(self._x.shape[0], pj)
         self._pre = self._kernels.pair_prepare(pi, pj, self._radius, self._mass,
                                                self._inertia, self._mat, self._table,
                                                self._models, pre)
@@ -503,32 +513,56 @@ class Simulation:
         self.n_rebuilds += 1
 
     def _new_pair_results(self, p: int) -> None:
-        """Zeroed per-pair result rows (see :mod:`demcal.dem.forces`) for ``p`` pairs."""
+        """The pair loop's block schedule, zeroed per-particle sums and, when
+        :attr:`record_pair_forces` is set, zeroed per-pair rows (:mod:`demcal.dem.forces`)."""
+        n = self._x.shape[0]
+        self._block, self._spill = plan_blocks(n, self._pi, self._pj, COLOURS, SPILL_FRACTION)
+        if self._pacc.shape[0] != n:
+            self._pacc = np.zeros((n, ACC_COLUMNS))
         width = PAIR_COLUMNS_TORQUE if self._rolling_torque else PAIR_COLUMNS
-        self._pout = np.zeros((p, width))
+        self._pout = np.zeros((p if self._record else 0, width))
 
-    # the columns of the last step's pair results (diagnostics and tests)
+    @property
+    def record_pair_forces(self) -> bool:
+        """Also record every pair's force and torques at each force evaluation (``_pf``,
+        ``_pc``, ``_pa``, ``_pm``: diagnostics and tests; off by default, it costs a row
+        write per pair). Rows are zero until the next force evaluation."""
+        return self._record
+
+    @record_pair_forces.setter
+    def record_pair_forces(self, on: bool) -> None:
+        self._record = bool(on)
+        width = PAIR_COLUMNS_TORQUE if self._rolling_torque else PAIR_COLUMNS
+        self._pout = np.zeros((self._pi.shape[0] if self._record else 0, width))
+
+    # the columns of the last pair results (diagnostics and tests)
+    def _rows(self) -> np.ndarray:
+        if not self._record:
+            raise RuntimeError("per-pair results are recorded only with "
+                               "Simulation.record_pair_forces = True")
+        return self._pout
+
     @property
     def _pf(self) -> np.ndarray:
         """Force on i per pair, N (P, 3)."""
-        return self._pout[:, 0:3]
+        return self._rows()[:, 0:3]
 
     @property
     def _pc(self) -> np.ndarray:
         """n × F_t per pair, N (P, 3): the tangential torque on i is R_i n × F_t."""
-        return self._pout[:, 3:6]
+        return self._rows()[:, 3:6]
 
     @property
     def _pa(self) -> np.ndarray:
         """Type-A rolling magnitude μ_r F_crit per pair, N (P,)."""
-        return self._pout[:, 6]
+        return self._rows()[:, 6]
 
     @property
     def _pm(self) -> np.ndarray:
         """Rolling torque on i per pair, N·m (P, 3); zeros when the rolling model has none."""
         if self._rolling_torque:
-            return self._pout[:, 7:10]
-        return np.zeros((self._pout.shape[0], 3))
+            return self._rows()[:, 7:10]
+        return np.zeros((self._rows().shape[0], 3))
 
     def _forces(self, first: bool = False, drift_next: bool = False):
         dt_hist = 0.0 if first else self.dt
@@ -536,14 +570,15 @@ class Simulation:
         k = self._kernels
         t0 = _time.perf_counter()
         k.pair_forces(self._x, self._v, self._w, self._radius, self._mass, self._mat,
-                      self._table, self._pi, self._pj, self._pre, self._hist, self._pout,
+                      self._table, self._start, self._pi, self._pj, self._block, COLOURS,
+                      self._spill, self._pre, self._hist, self._pacc, self._pout,
                       self._models, dt_hist)
         t1 = _time.perf_counter()
         wa = self._wa
         stats = k.gather(
             self._x, self._v, self._w, self._acc, self._alpha, self._radius, self._mass,
             self._inertia, self._mat, self._fixed, self._active, self._table, self.gravity,
-            self._start, self._rev_start, self._rev, self._pout,
+            self._pacc,
             self._wstart, self._welem, self._whist, wa.kind, wa.params, wa.material, wa.wall,
             self._models, self.dt if not first else 0.0, kick,
             drift_next, self._x_ref, self._domain_lo, self._domain_hi)
@@ -986,7 +1021,6 @@ class Simulation:
         self._wstart = arrays["wstart"]
         self._welem = arrays["welem"]
         self._whist = np.ascontiguousarray(arrays["whist"])
-        self._rev_start, self._rev = reverse_index(self._x.shape[0], self._pj)
         with self._threads(None):
             self._pre = self._kernels.pair_prepare(
                 self._pi, self._pj, self._radius, self._mass, self._inertia, self._mat,
