@@ -16,17 +16,19 @@ G = 9.81
 MASS = 4 / 3 * math.pi * R**3 * RUBBER.density
 
 
-def resting_sphere(mu_s, mu_r, *, v=(0, 0, 0), w=(0, 0, 0), rolling_model="A"):
-    """A sphere resting on a plane at its Hertz equilibrium overlap."""
+def resting_sphere(mu_s, mu_r, *, v=(0, 0, 0), w=(0, 0, 0), rolling_model="A", slope=0.0):
+    """A sphere resting on a plane at its Hertz equilibrium overlap; ``slope`` (rad) tilts
+    gravity by that angle towards +x (the plane then is an incline of that angle)."""
     e_eff = effective_youngs_modulus(RUBBER, STEEL)
-    delta = (MASS * G / (4 / 3 * e_eff * math.sqrt(R))) ** (2 / 3)
+    delta = (MASS * G * math.cos(slope) / (4 / 3 * e_eff * math.sqrt(R))) ** (2 / 3)
     ips = [InteractionPair(("rubber", "rubber"), 0.5, mu_s, mu_r),
            InteractionPair(("rubber", "steel"), 0.5, mu_s, mu_r)]
     ps = ParticleSet(position=[[0, 0, R - delta]], radius=[R], material="rubber",
                      velocity=[v], angular_velocity=[w])
     return Simulation([RUBBER, STEEL], ips, ps,
                       [PlaneWall(point=(0, 0, 0), normal=(0, 0, 1), material="steel")],
-                      rolling_model=rolling_model)
+                      rolling_model=rolling_model,
+                      gravity=(G * math.sin(slope), 0.0, -G * math.cos(slope)))
 
 
 def record(sim, t_end, every):
@@ -84,3 +86,32 @@ def test_type_a_rolling_friction_only_brakes_a_spin():
     assert -np.polyfit(t[sel], wz[sel], 1)[0] == pytest.approx(rate, rel=0.03)
     assert wz.min() >= -1e-12 * w0                            # never reversed (to round-off)
     assert np.all(np.abs(wz[t > 1.1 * t_stop]) < 1e-9 * w0)   # and no chatter at rest
+
+
+@pytest.mark.parametrize("model", ["A", "C"])
+def test_rolling_friction_holds_a_sphere_on_a_gentle_incline(model):
+    """On an incline with tan θ < μ_r (and < μ_s) rolling friction holds the sphere at rest.
+
+    Type A used to oppose the spin alone and left a sphere under a steady torque τ
+    spinning at dt τ / I: here a creep of 2.5 g sin θ dt ≈ 3e-5 m/s, never at rest.
+    """
+    mu_r = 0.1
+    slope = math.atan(0.5 * mu_r)
+    sim = resting_sphere(0.5, mu_r, rolling_model=model, slope=slope)
+    sim.run(0.1)                                      # the start's small bounce dies out
+    x0 = sim.positions[0, 0]
+    t, v, w = record(sim, 0.4, 1e-3)
+    assert abs(sim.positions[0, 0] - x0) < 1e-9       # m over 0.3 s (creep: ~1e-5 m)
+    assert np.abs(v[-50:]).max() < 1e-9 and np.abs(w[-50:]).max() * R < 1e-9
+
+
+def test_type_a_sphere_rolls_down_a_steeper_incline():
+    """tan θ > μ_r: it rolls without slip at a = (5/7) g (sin θ - μ_r cos θ)."""
+    mu_r = 0.05
+    slope = math.atan(2 * mu_r)
+    sim = resting_sphere(0.5, mu_r, slope=slope)
+    t, v, w = record(sim, 0.3, 1e-3)
+    sel = t > 0.05
+    a = np.polyfit(t[sel], v[sel, 0], 1)[0]
+    assert a == pytest.approx(5 / 7 * G * (math.sin(slope) - mu_r * math.cos(slope)), rel=0.01)
+    assert np.allclose(w[sel, 1] * R, v[sel, 0], rtol=1e-3, atol=1e-6)   # no slip

@@ -387,17 +387,25 @@ def gather(x, v, w, acc, alpha, radius, mass, inertia, mat, fixed, active, table
                     w_hist[q, h] = 0.0
         if not fixed[i]:
             if ta > 0.0:
-                # type A: -μ_r F_rep R_i ω̂_i summed over the contacts, clamped so that over one
-                # step it can at most stop the spin, never reverse it
-                wn = math.sqrt(w[i, 0] * w[i, 0] + w[i, 1] * w[i, 1] + w[i, 2] * w[i, 2])
+                # type A: -μ_r F_rep R_i ω̂ summed over the contacts, along the spin ω* that
+                # the other torques would leave at the next half step (ω* = ω + dt τ / I;
+                # the kicks add dt α in all), clamped to I |ω*| / dt: it stops the spin
+                # when it can and never reverses it. Opposing ω alone would leave a body
+                # under a steady torque τ < μ_r F R spinning at dt τ / I: a creep that
+                # scales with dt (a heap never came to rest).
+                tdt = dt / inertia[i]
+                sx = w[i, 0] + tdt * tx
+                sy = w[i, 1] + tdt * ty
+                sz = w[i, 2] + tdt * tz
+                wn = math.sqrt(sx * sx + sy * sy + sz * sz)
                 if wn > 0.0:
                     mag = ta * ri
                     cap = inertia[i] * wn / dt
                     if mag > cap:
                         mag = cap
-                    tx -= mag * w[i, 0] / wn
-                    ty -= mag * w[i, 1] / wn
-                    tz -= mag * w[i, 2] / wn
+                    tx -= mag * sx / wn
+                    ty -= mag * sy / wn
+                    tz -= mag * sz / wn
             m = mass[i]
             inv_i = 1.0 / inertia[i]
             acc[i, 0] = fx / m + gravity[0]
