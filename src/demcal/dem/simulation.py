@@ -48,6 +48,9 @@ CHECKPOINT_VERSION = 2
 GROWTH = 1.5
 #: With cell ordering, the particles are re-sorted at every SORT_EVERY-th neighbour rebuild.
 SORT_EVERY = 20
+#: ... and at any rebuild whose block schedule has fewer than this fraction of the blocks
+#: the schedule had after the last sort.
+RESORT_BELOW = 0.75
 #: Per-particle state arrays (permuted together when the particles are re-sorted).
 _PARTICLE_ARRAYS = ("_x", "_v", "_w", "_acc", "_alpha", "_radius", "_mass", "_inertia",
                     "_mat", "_fixed", "_active", "_ids")
@@ -376,6 +379,9 @@ class Simulation:
         self._hist = np.zeros((0, self.registry.n_history))
         self._pre = np.zeros((0, PAIR_CONSTANTS))
         self._pacc = np.zeros((0, ACC_COLUMNS))     # per-particle pair sums, zero between steps
+        self._block = max(n, 1)
+        self._spill = np.zeros(0, np.int64)
+        self._sorted_blocks = 0                     # blocks of the schedule after the last sort
         self._record = False
         self._pout = np.zeros((0, PAIR_COLUMNS))
         self._wstart = np.zeros(n + 1, np.int64)
@@ -495,8 +501,29 @@ class Simulation:
     def _rebuild(self) -> None:
         lo, size, dims = grid_for(self._x, self._active, self._cell_min,
                                   max(64, 4 * self._x.shape[0]))
-        if self.cell_order and self.n_rebuilds % SORT_EVERY == 0:
+        sort = self.cell_order and self.n_rebuilds % SORT_EVERY == 0
+        if sort:
             self._sort_particles(lo, size, dims)
+        self._build_pair_list(lo, size, dims)
+        if (self.cell_order and not sort
+                and self._n_blocks() < RESORT_BELOW * self._sorted_blocks):
+            # the order has decayed since the last sort (the spheres moved: a pour whose
+            # stream became a heap): sort now, or a heap that comes to rest, and so stops
+            # triggering rebuilds, would keep a poor block schedule to the end
+            self._sort_particles(lo, size, dims)
+            self._build_pair_list(lo, size, dims)
+            sort = True
+        if sort:
+            self._sorted_blocks = self._n_blocks()
+        wa = self._wa
+        self._wstart, self._welem, self._whist = build_wall_pairs(
+            self._x, self._radius, self._active, wa.kind, wa.params, wa.bounds, self._reach,
+            self._wstart, self._welem, self._whist, lo, size, dims)
+        self._x_ref = self._x.copy()
+        self.n_rebuilds += 1
+
+    def _build_pair_list(self, lo, size, dims) -> None:
+        """Candidate pairs (history and constants carried over) and their block schedule."""
         start, pi, pj, hist, pre = build_pairs(self._x, self._radius, self._active, lo, size,
                                                dims, self._reach, self._start, self._pj,
                                                self._hist, self._pre)
@@ -505,12 +532,10 @@ class Simulation:
                                                self._inertia, self._mat, self._table,
                                                self._models, pre)
         self._new_pair_results(len(pi))
-        wa = self._wa
-        self._wstart, self._welem, self._whist = build_wall_pairs(
-            self._x, self._radius, self._active, wa.kind, wa.params, wa.bounds, self._reach,
-            self._wstart, self._welem, self._whist, lo, size, dims)
-        self._x_ref = self._x.copy()
-        self.n_rebuilds += 1
+
+    def _n_blocks(self) -> int:
+        """Blocks of the pair loop's schedule (pair_blocks): its parallel width x COLOURS."""
+        return -(-self._x.shape[0] // self._block)
 
     def _new_pair_results(self, p: int) -> None:
         """The pair loop's block schedule, zeroed per-particle sums and, when
@@ -973,6 +998,7 @@ class Simulation:
             "overlap_tolerance": (self.overlap_tolerance if math.isfinite(self.overlap_tolerance)
                                   else "inf"),
             "n_rebuilds": self.n_rebuilds, "rayleigh_time_step": self.rayleigh_time_step,
+            "sorted_blocks": self._sorted_blocks,
             "contact_time_note": self.contact_time_note,
         }
         dem_io.save_checkpoint(path, arrays, meta)
@@ -1013,6 +1039,7 @@ class Simulation:
         self._cell_order_auto = bool(meta.get("cell_order_auto", False))
         self.overlap_tolerance = float(meta.get("overlap_tolerance", OVERLAP_TOLERANCE))  # "inf" too
         self.n_rebuilds = int(meta["n_rebuilds"])
+        self._sorted_blocks = int(meta.get("sorted_blocks", 0))
         self._x_ref = np.ascontiguousarray(arrays["x_ref"])
         self._start = arrays["start"]
         self._pi = arrays["pi"]
