@@ -524,8 +524,7 @@ def measure_heap(centres: np.ndarray, radii: np.ndarray, *, pixel_mm: float = 0.
         shape = "tower"
         why = (f"height/diameter {hd:.1f}° is above {TOWER_HD_DEG:.0f}°" if hd > TOWER_HD_DEG
                else f"the Gaussian fit refuses it (height/diameter {hd:.1f}°)")
-        note = (f"heap_shape tower: {why}; a column, not a heap the Gaussian method describes "
-                "(height/diameter and line fit recorded)")
+        note = f"heap_shape tower: {why}; a column, not a heap the Gaussian method describes"
     elif fit is None:
         shape = "dome"
         best_txt = ("" if best is None else
@@ -537,12 +536,15 @@ def measure_heap(centres: np.ndarray, radii: np.ndarray, *, pixel_mm: float = 0.
         note = (f"heap_shape dome: the Gaussian fit refuses a heap the rim does not cut "
                 f"({profile.height_mm / d_mm:.1f} sphere diameters high, height/diameter "
                 f"{hd:.1f}°): no inflection point inside its profile where a Gaussian heap has "
-                f"one, it is convex down to its foot{best_txt} (height/diameter and line fit recorded)")
+                f"one, it is convex down to its foot{best_txt}")
     try:
         # on a cut heap: what is left of the flanks, from the cut up to 90 % of the height
         line = line_fit_aor(line_profile, height_range=(0.2, 0.9) if fallback else (0.2, 0.8))
-    except (InputError, RuntimeError, ValueError):
-        line = None
+    except (InputError, RuntimeError, ValueError) as exc:
+        line, line_error = None, str(exc)
+    if note is not None:
+        note += (" (height/diameter and line fit recorded)" if line is not None else
+                 f" (height/diameter recorded; no line fit: {line_error})")
     return HeapMeasurement(profile, fit, hd, error, line, heap_shape=shape, fallback=fallback,
                            edge_mm=edges, note=note,
                            refused_fit=best if (fit is None and refusal is not None) else None)
