@@ -171,46 +171,32 @@ def pair_forces(x, v, w, radius, mass, mat, table, start, pi, pj, block, colours
         for q in prange((n_blocks - c + colours - 1) // colours):
             b = c + q * colours
             lim = (b + colours) * block
-            for i in range(b * block, min(b * block + block, n)):
-                ri = radius[i]
-                fx = 0.0
-                fy = 0.0
-                fz = 0.0
-                tx = 0.0
-                ty = 0.0
-                tz = 0.0
-                ta = 0.0
-                for k in range(start[i], start[i + 1]):
-                    j = pj[k]
-                    if j >= lim:
-                        continue                # a spill pair: added after the colours
-                    touch, px, py, pz, cx, cy, cz, pa, mx, my, mz = _pair_force(
-                        k, i, j, x, v, w, radius, mass, mat, table, pre, hist, models, dt)
-                    if touch:
-                        rj = radius[j]
-                        fx += px
-                        fy += py
-                        fz += pz
-                        tx += ri * cx + mx
-                        ty += ri * cy + my
-                        tz += ri * cz + mz
-                        ta += pa
-                        acc[j, 0] -= px
-                        acc[j, 1] -= py
-                        acc[j, 2] -= pz
-                        acc[j, 3] += rj * cx - mx
-                        acc[j, 4] += rj * cy - my
-                        acc[j, 5] += rj * cz - mz
-                        acc[j, 6] += pa
-                    if record:
-                        _record(out, k, touch, px, py, pz, cx, cy, cz, pa, mx, my, mz)
-                acc[i, 0] += fx
-                acc[i, 1] += fy
-                acc[i, 2] += fz
-                acc[i, 3] += tx
-                acc[i, 4] += ty
-                acc[i, 5] += tz
-                acc[i, 6] += ta
+            for k in range(start[b * block], start[min(b * block + block, n)]):
+                j = pj[k]
+                if j >= lim:
+                    continue                    # a spill pair: added after the colours
+                i = pi[k]
+                touch, px, py, pz, cx, cy, cz, pa, mx, my, mz = _pair_force(
+                    k, i, j, x, v, w, radius, mass, mat, table, pre, hist, models, dt)
+                if touch:
+                    ri = radius[i]
+                    rj = radius[j]
+                    acc[i, 0] += px
+                    acc[i, 1] += py
+                    acc[i, 2] += pz
+                    acc[i, 3] += ri * cx + mx
+                    acc[i, 4] += ri * cy + my
+                    acc[i, 5] += ri * cz + mz
+                    acc[i, 6] += pa
+                    acc[j, 0] -= px
+                    acc[j, 1] -= py
+                    acc[j, 2] -= pz
+                    acc[j, 3] += rj * cx - mx
+                    acc[j, 4] += rj * cy - my
+                    acc[j, 5] += rj * cz - mz
+                    acc[j, 6] += pa
+                if record:
+                    _record(out, k, touch, px, py, pz, cx, cy, cz, pa, mx, my, mz)
     for s in range(spill.shape[0]):
         k = spill[s]
         j = pj[k]
