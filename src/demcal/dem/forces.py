@@ -172,54 +172,41 @@ def pair_forces(x, v, w, radius, mass, mat, table, start, pi, pj, block, colours
             b = c + q * colours
             lim = (b + colours) * block
             for k in range(start[b * block], start[min(b * block + block, n)]):
-                j = pj[k]
-                if j >= lim:
-                    continue                    # a spill pair: added after the colours
-                i = pi[k]
-                touch, px, py, pz, cx, cy, cz, pa, mx, my, mz = _pair_force(
-                    k, i, j, x, v, w, radius, mass, mat, table, pre, hist, models, dt)
-                if touch:
-                    ri = radius[i]
-                    rj = radius[j]
-                    acc[i, 0] += px
-                    acc[i, 1] += py
-                    acc[i, 2] += pz
-                    acc[i, 3] += ri * cx + mx
-                    acc[i, 4] += ri * cy + my
-                    acc[i, 5] += ri * cz + mz
-                    acc[i, 6] += pa
-                    acc[j, 0] -= px
-                    acc[j, 1] -= py
-                    acc[j, 2] -= pz
-                    acc[j, 3] += rj * cx - mx
-                    acc[j, 4] += rj * cy - my
-                    acc[j, 5] += rj * cz - mz
-                    acc[j, 6] += pa
-                if record:
-                    _record(out, k, touch, px, py, pz, cx, cy, cz, pa, mx, my, mz)
+                if pj[k] < lim:                 # else a spill pair: added after the colours
+                    _add_pair(k, x, v, w, radius, mass, mat, table, pi, pj, pre, hist, acc,
+                              out, record, models, dt)
     for s in range(spill.shape[0]):
-        k = spill[s]
-        j = pj[k]
-        i = pi[k]
-        touch, px, py, pz, cx, cy, cz, pa, mx, my, mz = _pair_force(
-            k, i, j, x, v, w, radius, mass, mat, table, pre, hist, models, dt)
-        if touch:
-            acc[i, 0] += px
-            acc[i, 1] += py
-            acc[i, 2] += pz
-            acc[i, 3] += radius[i] * cx + mx
-            acc[i, 4] += radius[i] * cy + my
-            acc[i, 5] += radius[i] * cz + mz
-            acc[i, 6] += pa
-            acc[j, 0] -= px
-            acc[j, 1] -= py
-            acc[j, 2] -= pz
-            acc[j, 3] += radius[j] * cx - mx
-            acc[j, 4] += radius[j] * cy - my
-            acc[j, 5] += radius[j] * cz - mz
-            acc[j, 6] += pa
-        if record:
-            _record(out, k, touch, px, py, pz, cx, cy, cz, pa, mx, my, mz)
+        _add_pair(spill[s], x, v, w, radius, mass, mat, table, pi, pj, pre, hist, acc, out,
+                  record, models, dt)
+
+
+@numba.njit(cache=True, inline="always")
+def _add_pair(k, x, v, w, radius, mass, mat, table, pi, pj, pre, hist, acc, out, record,
+              models, dt):
+    """Pair ``k``'s force and torques added to its two particles' sums (and its row)."""
+    i = pi[k]
+    j = pj[k]
+    touch, px, py, pz, cx, cy, cz, pa, mx, my, mz = _pair_force(
+        k, i, j, x, v, w, radius, mass, mat, table, pre, hist, models, dt)
+    if touch:
+        ri = radius[i]
+        rj = radius[j]
+        acc[i, 0] += px
+        acc[i, 1] += py
+        acc[i, 2] += pz
+        acc[i, 3] += ri * cx + mx
+        acc[i, 4] += ri * cy + my
+        acc[i, 5] += ri * cz + mz
+        acc[i, 6] += pa
+        acc[j, 0] -= px
+        acc[j, 1] -= py
+        acc[j, 2] -= pz
+        acc[j, 3] += rj * cx - mx
+        acc[j, 4] += rj * cy - my
+        acc[j, 5] += rj * cz - mz
+        acc[j, 6] += pa
+    if record:
+        _record(out, k, touch, px, py, pz, cx, cy, cz, pa, mx, my, mz)
 
 
 #: Two triangle contacts of one mesh are the same contact when their normals differ by less
