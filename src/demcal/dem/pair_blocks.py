@@ -59,14 +59,4 @@ def plan_blocks(n, pi, pj, colours, spill_fraction):
     block = max(MIN_BLOCK, (q + colours - 2) // (colours - 1))
     if block >= n:
         return n, np.empty(0, np.int64)
-    n_spill = 0
-    for k in range(p):
-        if pj[k] >= (pi[k] // block + colours) * block:
-            n_spill += 1
-    spill = np.empty(n_spill, np.int64)
-    s = 0
-    for k in range(p):
-        if pj[k] >= (pi[k] // block + colours) * block:
-            spill[s] = k
-            s += 1
-    return block, spill
+    return block, np.flatnonzero(pj >= (pi // block + colours) * block).astype(np.int64)

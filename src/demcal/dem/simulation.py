@@ -48,9 +48,6 @@ CHECKPOINT_VERSION = 2
 GROWTH = 1.5
 #: With cell ordering, the particles are re-sorted at every SORT_EVERY-th neighbour rebuild.
 SORT_EVERY = 20
-#: ... and at any rebuild whose block schedule has fewer than this fraction of the blocks
-#: the schedule had after the last sort.
-RESORT_BELOW = 0.75
 #: Per-particle state arrays (permuted together when the particles are re-sorted).
 _PARTICLE_ARRAYS = ("_x", "_v", "_w", "_acc", "_alpha", "_radius", "_mass", "_inertia",
                     "_mat", "_fixed", "_active", "_ids")
@@ -381,7 +378,6 @@ class Simulation:
         self._pacc = np.zeros((0, ACC_COLUMNS))     # per-particle pair sums, zero between steps
         self._block = max(n, 1)
         self._spill = np.zeros(0, np.int64)
-        self._sorted_blocks = 0                     # blocks of the schedule after the last sort
         self._record = False
         self._pout = np.zeros((0, PAIR_COLUMNS))
         self._wstart = np.zeros(n + 1, np.int64)
@@ -501,20 +497,9 @@ class Simulation:
     def _rebuild(self) -> None:
         lo, size, dims = grid_for(self._x, self._active, self._cell_min,
                                   max(64, 4 * self._x.shape[0]))
-        sort = self.cell_order and self.n_rebuilds % SORT_EVERY == 0
-        if sort:
+        if self.cell_order and self.n_rebuilds % SORT_EVERY == 0:
             self._sort_particles(lo, size, dims)
         self._build_pair_list(lo, size, dims)
-        if (self.cell_order and not sort
-                and self._n_blocks() < RESORT_BELOW * self._sorted_blocks):
-            # the order has decayed since the last sort (the spheres moved: a pour whose
-            # stream became a heap): sort now, or a heap that comes to rest, and so stops
-            # triggering rebuilds, would keep a poor block schedule to the end
-            self._sort_particles(lo, size, dims)
-            self._build_pair_list(lo, size, dims)
-            sort = True
-        if sort:
-            self._sorted_blocks = self._n_blocks()
         wa = self._wa
         self._wstart, self._welem, self._whist = build_wall_pairs(
             self._x, self._radius, self._active, wa.kind, wa.params, wa.bounds, self._reach,
@@ -533,10 +518,6 @@ class Simulation:
                                                self._models, pre)
         self._new_pair_results(len(pi))
 
-    def _n_blocks(self) -> int:
-        """Blocks of the pair loop's schedule (pair_blocks): its parallel width x COLOURS."""
-        return -(-self._x.shape[0] // self._block)
-
     def _new_pair_results(self, p: int) -> None:
         """The pair loop's block schedule, zeroed per-particle sums and, when
         :attr:`record_pair_forces` is set, zeroed per-pair rows (:mod:`demcal.dem.forces`)."""
@@ -544,6 +525,10 @@ class Simulation:
         self._block, self._spill = plan_blocks(n, self._pi, self._pj, COLOURS, SPILL_FRACTION)
         if self._pacc.shape[0] != n:
             self._pacc = np.zeros((n, ACC_COLUMNS))
+        self._zero_rows(p)
+
+    def _zero_rows(self, p: int) -> None:
+        """Zeroed diagnostic rows for ``p`` pairs when recording, else none."""
         width = PAIR_COLUMNS_TORQUE if self._rolling_torque else PAIR_COLUMNS
         self._pout = np.zeros((p if self._record else 0, width))
 
@@ -557,8 +542,7 @@ class Simulation:
     @record_pair_forces.setter
     def record_pair_forces(self, on: bool) -> None:
         self._record = bool(on)
-        width = PAIR_COLUMNS_TORQUE if self._rolling_torque else PAIR_COLUMNS
-        self._pout = np.zeros((self._pi.shape[0] if self._record else 0, width))
+        self._zero_rows(self._pi.shape[0])
 
     # the columns of the last pair results (diagnostics and tests)
     def _rows(self) -> np.ndarray:
@@ -998,7 +982,6 @@ class Simulation:
             "overlap_tolerance": (self.overlap_tolerance if math.isfinite(self.overlap_tolerance)
                                   else "inf"),
             "n_rebuilds": self.n_rebuilds, "rayleigh_time_step": self.rayleigh_time_step,
-            "sorted_blocks": self._sorted_blocks,
             "contact_time_note": self.contact_time_note,
         }
         dem_io.save_checkpoint(path, arrays, meta)
@@ -1039,7 +1022,6 @@ class Simulation:
         self._cell_order_auto = bool(meta.get("cell_order_auto", False))
         self.overlap_tolerance = float(meta.get("overlap_tolerance", OVERLAP_TOLERANCE))  # "inf" too
         self.n_rebuilds = int(meta["n_rebuilds"])
-        self._sorted_blocks = int(meta.get("sorted_blocks", 0))
         self._x_ref = np.ascontiguousarray(arrays["x_ref"])
         self._start = arrays["start"]
         self._pi = arrays["pi"]
