@@ -187,7 +187,7 @@ def test_hanging_sphere_falls_above_largest_tension():
 
 
 def test_fast_reduced_radius_matches_the_closed_form():
-    # the pair loop's α(Δ) (table start + two Newton steps) against the closed form, over
+    # the pair loop's α(Δ) (cubic table start + one Newton step) against the closed form, over
     # the table, its edges and the closed-form fallback beyond it
     from demcal.dem.contact import ALPHA_TABLE_LO, ALPHA_TABLE_STEP, jkr_reduced_radius_fast
 

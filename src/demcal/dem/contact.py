@@ -84,7 +84,7 @@ def jkr_reduced_radius(big_delta: float) -> float:
 
 
 #: α(Δ) tabulated by the closed form on a uniform grid (:data:`ALPHA_TABLE_LO`, step
-#: :data:`ALPHA_TABLE_STEP`): the start of the Newton iteration of
+#: :data:`ALPHA_TABLE_STEP`): the nodes of the cubic start of
 #: :func:`jkr_reduced_radius_fast`. Below -0.9 the curve nears its end (Δ ≈ -1.19, where
 #: dΔ/dα = 0 and Newton slows) and beyond the table the closed form is used.
 ALPHA_TABLE_LO = -0.9
@@ -94,28 +94,44 @@ ALPHA_TABLE = np.array([jkr_reduced_radius.py_func(ALPHA_TABLE_LO + k * ALPHA_TA
 _ALPHA_INV_STEP = 1.0 / ALPHA_TABLE_STEP
 
 
+def _cubic_hermite_coefficients(alpha: np.ndarray, step: float) -> np.ndarray:
+    """Per interval of the table, the coefficients c0..c3 of α ≈ c0 + c1 t + c2 t² + c3 t³
+    (t ∈ [0, 1) across the interval): the cubic Hermite interpolant through the nodes and
+    the exact slopes dα/dΔ = 1/(2α - α^{-1/2}) (from Δ = α² - 2√α), scaled by the step.
+    Its error is below 2e-9 relative over the table, so one Newton step lands on the root."""
+    slope = step * np.sqrt(alpha) / (2.0 * alpha**1.5 - 1.0)
+    a0, a1 = alpha[:-1], alpha[1:]
+    s0, s1 = slope[:-1], slope[1:]
+    return np.ascontiguousarray(np.stack(
+        [a0, s0, 3.0 * (a1 - a0) - 2.0 * s0 - s1, 2.0 * (a0 - a1) + s0 + s1], axis=1))
+
+
+#: :func:`_cubic_hermite_coefficients` of :data:`ALPHA_TABLE` (one row per interval).
+ALPHA_CUBIC = _cubic_hermite_coefficients(ALPHA_TABLE, ALPHA_TABLE_STEP)
+
+
 @numba.njit(cache=True, inline="always")
 def jkr_reduced_radius_fast(big_delta: float) -> float:
     """:func:`jkr_reduced_radius` without its cube root and chain of roots and divisions.
 
-    Two Newton steps on the quartic g(α) = α⁴ - 2Δα² - 4α + Δ² from the linear
-    interpolation of :data:`ALPHA_TABLE` (start within ~1e-4, so the result is within a
-    few ulp of the root: quadratic convergence), the closed form outside the table. A
-    function of Δ alone, so a force depends on the overlap only, as before; about a third
-    of the cost of the closed form inside the pair loop.
+    One Newton step on the quartic g(α) = α⁴ - 2Δα² - 4α + Δ² from the cubic Hermite
+    interpolant of :data:`ALPHA_TABLE` (:data:`ALPHA_CUBIC`; start within 2e-9, so the
+    step lands within an ulp or two of the root: quadratic convergence), the closed form
+    outside the table. A function of Δ alone, so a force depends on the overlap only, as
+    before. In the pair loop it is on the longest chain of dependent operations: one
+    division instead of the closed form's cube root, four roots and three divisions.
     """
     x = (big_delta - ALPHA_TABLE_LO) * _ALPHA_INV_STEP
-    if not (x >= 0.0 and x < ALPHA_TABLE.shape[0] - 1):
+    if not (x >= 0.0 and x < ALPHA_CUBIC.shape[0]):
         return jkr_reduced_radius(big_delta)
     k = int(x)
     t = x - k
-    a = ALPHA_TABLE[k] + t * (ALPHA_TABLE[k + 1] - ALPHA_TABLE[k])
-    for _ in range(2):
-        a2 = a * a
-        g = (a2 - 2.0 * big_delta) * a2 - 4.0 * a + big_delta * big_delta
-        dg = 4.0 * ((a2 - big_delta) * a - 1.0)
-        a -= g / dg
-    return a
+    a = ALPHA_CUBIC[k, 0] + t * (ALPHA_CUBIC[k, 1] + t * (ALPHA_CUBIC[k, 2]
+                                                          + t * ALPHA_CUBIC[k, 3]))
+    a2 = a * a
+    g = (a2 - 2.0 * big_delta) * a2 - 4.0 * a + big_delta * big_delta
+    dg = 4.0 * ((a2 - big_delta) * a - 1.0)
+    return a - g / dg
 
 
 @numba.njit(cache=True, inline="always")

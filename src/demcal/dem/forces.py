@@ -22,8 +22,9 @@ The contact law is composed by :func:`contact` from the five sub-model slots of
 the generated dispatch (:mod:`demcal.dem.submodels.dispatch`), so none of them knows a
 particular law. Per-pair table ``table[mi, mj, :]`` (both orders filled): E*, G*, a defined
 flag, then the columns the registered sub-models declare. ``pre[k]`` holds, per candidate
-pair, the normal model's per-pair constant, its reach and the rolling inertia (set by
-:func:`pair_prepare` for pairs new at a neighbour rebuild, carried over for the others).
+pair, the normal model's per-pair constant, its reach, the rolling inertia, R* and m* (set
+by :func:`pair_prepare` for pairs new at a neighbour rebuild, carried over for the others:
+two divisions fewer per pair and step in the pair loop).
 """
 
 from __future__ import annotations
@@ -52,8 +53,11 @@ ACC_COLUMNS = 7
 PAIR_COLUMNS = 7
 PAIR_COLUMNS_TORQUE = 10
 #: Per-pair constants set at rebuilds (``pre``): the normal model's constant, its reach,
-#: the rolling inertia.
-PAIR_CONSTANTS = 3
+#: the rolling inertia, the reduced radius R* and the reduced mass m*.
+PAIR_CONSTANTS = 5
+#: Per-wall-candidate constants set at rebuilds (``w_pre``, :func:`wall_prepare`): the
+#: normal model's constant and its reach.
+WALL_CONSTANTS = 2
 
 
 @numba.njit(cache=True, inline="always")
@@ -106,7 +110,7 @@ def _pair_force(k, i, j, x, v, w, radius, mass, mat, table, pre, hist, models, d
     # quick range test first (the reach beyond touch, set at the rebuild): most
     # candidates of a loose region are out of range
     if d > 0.0 and delta >= -pre[k, 1]:
-        r_eff = ri * rj / (ri + rj)
+        r_eff = pre[k, 3]
         inv = 1.0 / d
         nx = dx * inv
         ny = dy * inv
@@ -118,7 +122,7 @@ def _pair_force(k, i, j, x, v, w, radius, mass, mat, table, pre, hist, models, d
         vx = v[j, 0] - v[i, 0] - (oy * nz - oz * ny)
         vy = v[j, 1] - v[i, 1] - (oz * nx - ox * nz)
         vz = v[j, 2] - v[i, 2] - (ox * ny - oy * nx)
-        m_eff = mass[i] * mass[j] / (mass[i] + mass[j])
+        m_eff = pre[k, 4]
         touch, f_n, ftx, fty, ftz, mcx, mcy, mcz, t_a = contact(
             models, table, mat[i], mat[j], hist, k, delta, nx, ny, nz, vx, vy, vz,
             w[i, 0] - w[j, 0], w[i, 1] - w[j, 1], w[i, 2] - w[j, 2],
@@ -225,13 +229,28 @@ def _wall_reach(models, ri, table, mi, me):
 
 
 @numba.njit(cache=True, inline="always")
-def _wall_in_range(models, ri, dist, table, mi, me):
+def _wall_in_range(reach, ri, dist):
     """Could a wall element at ``dist`` exert a force (δ ≥ -reach; δ > 0 without reach)?"""
     delta = ri - dist
-    reach = _wall_reach(models, ri, table, mi, me)[1]
     if reach <= 0.0:
         return delta > 0.0
     return delta >= -reach
+
+
+@numba.njit(cache=True, parallel=True, error_model="numpy")
+def wall_prepare(w_start, w_elem, w_mat, radius, mat, table, models, w_pre):
+    """Per wall candidate, at rebuilds: the normal model's constant and its reach (m), with
+    R* = R_i (:data:`WALL_CONSTANTS` columns of ``w_pre``, filled in place and returned).
+
+    The gather would otherwise evaluate them for every candidate at every step (for JKR a
+    cube root each: a sixth of the gather's time on a packing in a box).
+    """
+    for i in prange(w_start.shape[0] - 1):
+        for q in range(w_start[i], w_start[i + 1]):
+            pre, reach = _wall_reach(models, radius[i], table, mat[i], w_mat[w_elem[q]])
+            w_pre[q, 0] = pre
+            w_pre[q, 1] = reach
+    return w_pre
 
 
 @numba.njit(cache=True, inline="always")
@@ -251,8 +270,8 @@ def _is_face_contact(params, nx, ny, nz):
 
 
 @numba.njit(cache=True)
-def _redundant_triangle_contact(q, i, x, ri, w_start, w_elem, w_kind, w_params, w_mat, w_wall,
-                                table, mi, dist, nx, ny, nz, models):
+def _redundant_triangle_contact(q, i, x, ri, w_start, w_elem, w_kind, w_params, w_wall, w_pre,
+                                dist, nx, ny, nz):
     """Should the contact of particle i with triangle candidate ``q`` be dropped?
 
     A sphere on a mesh touches the shared edge or vertex of neighbouring triangles through
@@ -270,7 +289,7 @@ def _redundant_triangle_contact(q, i, x, ri, w_start, w_elem, w_kind, w_params, 
         if w_kind[e2] != TRIANGLE or w_wall[e2] != w_wall[e]:
             continue
         d2, n2x, n2y, n2z = wall_distance(w_kind[e2], w_params[e2], x[i, 0], x[i, 1], x[i, 2])
-        if not _wall_in_range(models, ri, d2, table, mi, w_mat[e2]):
+        if not _wall_in_range(w_pre[q2, 1], ri, d2):
             continue
         face2 = _is_face_contact(w_params[e2], n2x, n2y, n2z)
         if not face and face2:
@@ -285,7 +304,7 @@ def _redundant_triangle_contact(q, i, x, ri, w_start, w_elem, w_kind, w_params, 
 @numba.njit(cache=True, parallel=True, error_model="numpy")
 def gather(x, v, w, acc, alpha, radius, mass, inertia, mat, fixed, active, table, gravity,
            acc_pair,
-           w_start, w_elem, w_hist, w_kind, w_params, w_mat, w_wall,
+           w_start, w_elem, w_hist, w_kind, w_params, w_mat, w_wall, w_pre,
            models, dt, kick, drift_next, x_ref, lo, hi):
     """Sum forces and torques per particle, add walls, gravity and type-A rolling; kick.
 
@@ -326,12 +345,12 @@ def gather(x, v, w, acc, alpha, radius, mass, inertia, mat, fixed, active, table
             me = w_mat[e]
             delta = ri - dist
             touch = False
-            pre, reach = _wall_reach(models, ri, table, mi, me)
-            in_range = delta >= -reach if reach > 0.0 else delta > 0.0
+            pre = w_pre[q, 0]
+            in_range = _wall_in_range(w_pre[q, 1], ri, dist)
             if in_range and w_kind[e] == TRIANGLE:
                 in_range = not _redundant_triangle_contact(
-                    q, i, x, ri, w_start, w_elem, w_kind, w_params, w_mat, w_wall, table,
-                    mi, dist, wnx, wny, wnz, models)
+                    q, i, x, ri, w_start, w_elem, w_kind, w_params, w_wall, w_pre,
+                    dist, wnx, wny, wnz)
             if in_range:
                 # normal from the particle towards the wall
                 nx = -wnx
@@ -359,6 +378,7 @@ def gather(x, v, w, acc, alpha, radius, mass, inertia, mat, fixed, active, table
                 for h in range(w_hist.shape[1]):
                     w_hist[q, h] = 0.0
         if not fixed[i]:
+            inv_i = 1.0 / inertia[i]
             if ta > 0.0:
                 # type A: -μ_r F_rep R_i ω̂ summed over the contacts, along the spin ω* that
                 # the other torques would leave at the next half step (ω* = ω + dt τ / I;
@@ -366,24 +386,26 @@ def gather(x, v, w, acc, alpha, radius, mass, inertia, mat, fixed, active, table
                 # when it can and never reverses it. Opposing ω alone would leave a body
                 # under a steady torque τ < μ_r F R spinning at dt τ / I: a creep that
                 # scales with dt (a heap never came to rest).
-                tdt = dt / inertia[i]
+                tdt = dt * inv_i
                 sx = w[i, 0] + tdt * tx
                 sy = w[i, 1] + tdt * ty
                 sz = w[i, 2] + tdt * tz
                 wn = math.sqrt(sx * sx + sy * sy + sz * sz)
                 if wn > 0.0:
+                    # the torque is -f ω*, f = min(μ_r F_rep R_i, I |ω*| / dt) / |ω*|
+                    # (compared without dividing: one division per particle, not four)
                     mag = ta * ri
-                    cap = inertia[i] * wn / dt
-                    if mag > cap:
-                        mag = cap
-                    tx -= mag * sx / wn
-                    ty -= mag * sy / wn
-                    tz -= mag * sz / wn
-            m = mass[i]
-            inv_i = 1.0 / inertia[i]
-            acc[i, 0] = fx / m + gravity[0]
-            acc[i, 1] = fy / m + gravity[1]
-            acc[i, 2] = fz / m + gravity[2]
+                    if mag * dt > inertia[i] * wn:
+                        f = inertia[i] / dt
+                    else:
+                        f = mag / wn
+                    tx -= f * sx
+                    ty -= f * sy
+                    tz -= f * sz
+            inv_m = 1.0 / mass[i]
+            acc[i, 0] = fx * inv_m + gravity[0]
+            acc[i, 1] = fy * inv_m + gravity[1]
+            acc[i, 2] = fz * inv_m + gravity[2]
             alpha[i, 0] = tx * inv_i
             alpha[i, 1] = ty * inv_i
             alpha[i, 2] = tz * inv_i
@@ -408,9 +430,10 @@ def gather(x, v, w, acc, alpha, radius, mass, inertia, mat, fixed, active, table
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")
 def pair_prepare(pi, pj, radius, mass, inertia, mat, table, models, pre):
-    """Per candidate pair, at rebuilds: the normal model's constant, its reach (m) and the
+    """Per candidate pair, at rebuilds: the normal model's constant, its reach (m), the
     rolling inertia I_r = 1/(1/(I_i + m_i R_i²) + 1/(I_j + m_j R_j²)) (kg m²; 0 when the
-    rolling model does not use it).
+    rolling model does not use it), R* = R_i R_j/(R_i + R_j) (m) and m* = m_i m_j/(m_i + m_j)
+    (kg).
 
     Fills, in place, the rows of ``pre`` (P, :data:`PAIR_CONSTANTS`) that hold NaN (pairs
     new to the list; the neighbour build carries the others over) and returns it.
@@ -432,4 +455,6 @@ def pair_prepare(pi, pj, radius, mass, inertia, mat, table, models, pre):
             i_roll = 1.0 / (1.0 / (inertia[i] + mass[i] * ri * ri)
                             + 1.0 / (inertia[j] + mass[j] * rj * rj))
         pre[k, 2] = i_roll
+        pre[k, 3] = r_eff
+        pre[k, 4] = mass[i] * mass[j] / (mass[i] + mass[j])
     return pre

@@ -29,7 +29,9 @@ import numpy as np
 
 from demcal.dem import io as dem_io
 from demcal.dem import slots
-from demcal.dem.forces import ACC_COLUMNS, PAIR_COLUMNS, PAIR_COLUMNS_TORQUE, PAIR_CONSTANTS
+from demcal.dem.forces import (
+    ACC_COLUMNS, PAIR_COLUMNS, PAIR_COLUMNS_TORQUE, PAIR_CONSTANTS, WALL_CONSTANTS,
+)
 from demcal.dem.integrate import drift
 from demcal.dem.materials import (
     InteractionPair, Material, effective_radius, effective_shear_modulus,
@@ -383,6 +385,7 @@ class Simulation:
         self._wstart = np.zeros(n + 1, np.int64)
         self._welem = np.zeros(0, np.int64)
         self._whist = np.zeros((0, self.registry.n_history))
+        self._wpre = np.zeros((0, WALL_CONSTANTS))    # per wall candidate (wall_prepare)
         self._x_ref = self._x.copy()
         self._pending = None          # drift results of a fused step not yet taken
         #: Wall time spent in each of :data:`PHASES` since this object was made, s.
@@ -504,8 +507,15 @@ class Simulation:
         self._wstart, self._welem, self._whist = build_wall_pairs(
             self._x, self._radius, self._active, wa.kind, wa.params, wa.bounds, self._reach,
             self._wstart, self._welem, self._whist, lo, size, dims)
+        self._prepare_walls()
         self._x_ref = self._x.copy()
         self.n_rebuilds += 1
+
+    def _prepare_walls(self) -> None:
+        """The wall candidates' per-candidate constants (``forces.wall_prepare``)."""
+        self._wpre = self._kernels.wall_prepare(
+            self._wstart, self._welem, self._wa.material, self._radius, self._mat, self._table,
+            self._models, np.empty((len(self._welem), WALL_CONSTANTS)))
 
     def _build_pair_list(self, lo, size, dims) -> None:
         """Candidate pairs (history and constants carried over) and their block schedule."""
@@ -589,7 +599,7 @@ class Simulation:
             self._inertia, self._mat, self._fixed, self._active, self._table, self.gravity,
             self._pacc,
             self._wstart, self._welem, self._whist, wa.kind, wa.params, wa.material, wa.wall,
-            self._models, self.dt if not first else 0.0, kick,
+            self._wpre, self._models, self.dt if not first else 0.0, kick,
             drift_next, self._x_ref, self._domain_lo, self._domain_hi)
         t2 = _time.perf_counter()
         self.timings["pair_forces"] += t1 - t0
@@ -1034,6 +1044,7 @@ class Simulation:
             self._pre = self._kernels.pair_prepare(
                 self._pi, self._pj, self._radius, self._mass, self._inertia, self._mat,
                 self._table, self._models, np.full((len(self._pi), PAIR_CONSTANTS), np.nan))
+            self._prepare_walls()
         self._new_pair_results(len(self._pi))
         self.last_checkpoint = Path(path)
         return self

@@ -405,6 +405,7 @@ class Kernels:
     contact: Callable
     pair_forces: Callable
     pair_prepare: Callable
+    wall_prepare: Callable
     gather: Callable
 
 
@@ -415,7 +416,8 @@ def kernels_for(registry: Registry) -> Kernels:
     from demcal.dem.submodels.registry import REGISTRY
 
     if registry.fingerprint() == REGISTRY.fingerprint():
-        return Kernels(forces.contact, forces.pair_forces, forces.pair_prepare, forces.gather)
+        return Kernels(forces.contact, forces.pair_forces, forces.pair_prepare,
+                       forces.wall_prepare, forces.gather)
     return _rebound(registry)
 
 
@@ -469,7 +471,7 @@ def _rebound(registry: Registry) -> Kernels:
         mod = importlib.util.module_from_spec(spec)
         sys.modules[name] = mod
         spec.loader.exec_module(mod)
-    return Kernels(mod.contact, mod.pair_forces, mod.pair_prepare, mod.gather)
+    return Kernels(mod.contact, mod.pair_forces, mod.pair_prepare, mod.wall_prepare, mod.gather)
 
 
 def _write_default_dispatch() -> None:
