@@ -103,13 +103,15 @@ def _pair_force(k, i, j, x, v, w, radius, mass, mat, table, pre, hist, models, d
     dx = x[j, 0] - x[i, 0]
     dy = x[j, 1] - x[i, 1]
     dz = x[j, 2] - x[i, 2]
-    d = math.sqrt(dx * dx + dy * dy + dz * dz)
+    d2 = dx * dx + dy * dy + dz * dz
     ri = radius[i]
     rj = radius[j]
-    delta = ri + rj - d
-    # quick range test first (the reach beyond touch, set at the rebuild): most
-    # candidates of a loose region are out of range
-    if d > 0.0 and delta >= -pre[k, 1]:
+    # quick range test first, on d² (the reach beyond touch, set at the rebuild): most
+    # candidates of a loose region, and a quarter of a dense packing's, are out of range
+    cut = ri + rj + pre[k, 1]
+    if d2 > 0.0 and d2 <= cut * cut:
+        d = math.sqrt(d2)
+        delta = ri + rj - d
         r_eff = pre[k, 3]
         inv = 1.0 / d
         nx = dx * inv
