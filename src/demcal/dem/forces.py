@@ -12,10 +12,11 @@ one row per pair (``out``, P × 7 or P × 10; diagnostics and tests): the force 
 the type-A rolling magnitude μ_r F_rep (6) and, when the rolling model has one
 (:data:`PAIR_COLUMNS_TORQUE` columns), the rolling torque on i (7-9; j gets its negative).
 
-Pass 2 (:func:`gather`, parallel over particles) reads and clears each particle's pair sums,
-evaluates its wall contacts (each particle owns its wall candidates, so this is race-free
-too), applies gravity and type-A rolling friction, and finishes the velocity-Verlet step
-with the second half kick.
+Pass 2 (:func:`wall_forces`, parallel over the particles that have wall candidates) adds
+their wall contacts to the same sums (each particle owns its wall candidates, so this is
+race-free too). Pass 3 (:func:`gather`, parallel over particles) reads and clears each
+particle's sums, applies gravity and type-A rolling friction, and finishes the
+velocity-Verlet step with the second half kick.
 
 The contact law is composed by :func:`contact` from the five sub-model slots of
 :mod:`demcal.dem.slots`; ``models`` holds the chosen id per slot and the loops call only
@@ -304,33 +305,21 @@ def _redundant_triangle_contact(q, i, x, ri, w_start, w_elem, w_kind, w_params, 
 
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")
-def gather(x, v, w, acc, alpha, radius, mass, inertia, mat, fixed, active, table, gravity,
-           acc_pair,
-           w_start, w_elem, w_hist, w_kind, w_params, w_mat, w_wall, w_pre,
-           models, dt, kick, drift_next, x_ref, lo, hi):
-    """Sum forces and torques per particle, add walls, gravity and type-A rolling; kick.
+def wall_forces(x, v, w, radius, mass, inertia, mat, active, table, acc_pair, w_owner,
+                w_start, w_elem, w_hist, w_kind, w_params, w_mat, w_wall, w_pre, models, dt):
+    """Add every wall contact to its particle's sums ``acc_pair`` (as :func:`pair_forces`).
 
-    Writes the new accelerations ``acc``, ``alpha`` and then adds ``kick`` × them to ``v``
-    and ``w`` (``kick`` = dt/2: the second half kick of velocity-Verlet; 0 for the first
-    force evaluation of a run). Fixed particles get zero acceleration. With
-    ``drift_next`` it goes on with the next step's first half kick and drift (one
-    parallel loop fewer per step, when nobody looks at the state in between) and returns
-    what :func:`~demcal.dem.integrate.drift` returns; otherwise zeros.
+    ``w_owner`` lists the particles that have wall candidates (set at rebuilds); each
+    owns its candidates and their history, so the loop over them is race-free. A pass of
+    its own rather than a part of :func:`gather`: the contact law inlined into the gather's
+    loop over every particle made that loop a third slower for all of them, though only
+    one sphere in eight of a packing in a box has a wall candidate.
     """
-    half = 0.5 * dt
-    max_d2 = 0.0
-    max_v2 = 0.0
-    n_bad = 0
-    n_out = 0
-    for i in prange(x.shape[0]):
+    for s in prange(w_owner.shape[0]):
+        i = w_owner[s]
         if not active[i]:
             continue
-        if fixed[i]:
-            for h in range(3):
-                acc[i, h] = 0.0
-                alpha[i, h] = 0.0
         ri = radius[i]
-        # the pairs' sums (pair_forces), read and cleared for the next step
         fx = acc_pair[i, 0]
         fy = acc_pair[i, 1]
         fz = acc_pair[i, 2]
@@ -338,8 +327,6 @@ def gather(x, v, w, acc, alpha, radius, mass, inertia, mat, fixed, active, table
         ty = acc_pair[i, 4]
         tz = acc_pair[i, 5]
         ta = acc_pair[i, 6]
-        for h in range(ACC_COLUMNS):
-            acc_pair[i, h] = 0.0
         mi = mat[i]
         for q in range(w_start[i], w_start[i + 1]):
             e = w_elem[q]
@@ -379,6 +366,50 @@ def gather(x, v, w, acc, alpha, radius, mass, inertia, mat, fixed, active, table
             if not touch:
                 for h in range(w_hist.shape[1]):
                     w_hist[q, h] = 0.0
+        acc_pair[i, 0] = fx
+        acc_pair[i, 1] = fy
+        acc_pair[i, 2] = fz
+        acc_pair[i, 3] = tx
+        acc_pair[i, 4] = ty
+        acc_pair[i, 5] = tz
+        acc_pair[i, 6] = ta
+
+
+@numba.njit(cache=True, parallel=True, error_model="numpy")
+def gather(x, v, w, acc, alpha, radius, mass, inertia, fixed, active, gravity, acc_pair,
+           dt, kick, drift_next, x_ref, lo, hi):
+    """Per particle: its contacts' sums (pairs and walls), gravity and type-A rolling; kick.
+
+    Writes the new accelerations ``acc``, ``alpha`` and then adds ``kick`` × them to ``v``
+    and ``w`` (``kick`` = dt/2: the second half kick of velocity-Verlet; 0 for the first
+    force evaluation of a run). Fixed particles get zero acceleration. With
+    ``drift_next`` it goes on with the next step's first half kick and drift (one
+    parallel loop fewer per step, when nobody looks at the state in between) and returns
+    what :func:`~demcal.dem.integrate.drift` returns; otherwise zeros.
+    """
+    half = 0.5 * dt
+    max_d2 = 0.0
+    max_v2 = 0.0
+    n_bad = 0
+    n_out = 0
+    for i in prange(x.shape[0]):
+        if not active[i]:
+            continue
+        if fixed[i]:
+            for h in range(3):
+                acc[i, h] = 0.0
+                alpha[i, h] = 0.0
+        ri = radius[i]
+        # the contacts' sums (pair_forces, wall_forces), read and cleared for the next step
+        fx = acc_pair[i, 0]
+        fy = acc_pair[i, 1]
+        fz = acc_pair[i, 2]
+        tx = acc_pair[i, 3]
+        ty = acc_pair[i, 4]
+        tz = acc_pair[i, 5]
+        ta = acc_pair[i, 6]
+        for h in range(ACC_COLUMNS):
+            acc_pair[i, h] = 0.0
         if not fixed[i]:
             inv_i = 1.0 / inertia[i]
             if ta > 0.0:

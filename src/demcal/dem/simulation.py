@@ -386,6 +386,7 @@ class Simulation:
         self._welem = np.zeros(0, np.int64)
         self._whist = np.zeros((0, self.registry.n_history))
         self._wpre = np.zeros((0, WALL_CONSTANTS))    # per wall candidate (wall_prepare)
+        self._wowner = np.zeros(0, np.int64)          # particles with wall candidates
         self._x_ref = self._x.copy()
         self._pending = None          # drift results of a fused step not yet taken
         #: Wall time spent in each of :data:`PHASES` since this object was made, s.
@@ -512,7 +513,8 @@ class Simulation:
         self.n_rebuilds += 1
 
     def _prepare_walls(self) -> None:
-        """The wall candidates' per-candidate constants (``forces.wall_prepare``)."""
+        """The wall candidates' owners and per-candidate constants (``forces.wall_prepare``)."""
+        self._wowner = np.flatnonzero(np.diff(self._wstart))
         self._wpre = self._kernels.wall_prepare(
             self._wstart, self._welem, self._wa.material, self._radius, self._mat, self._table,
             self._models, np.empty((len(self._welem), WALL_CONSTANTS)))
@@ -594,12 +596,15 @@ class Simulation:
                       self._models, dt_hist)
         t1 = _time.perf_counter()
         wa = self._wa
+        if len(self._wowner):
+            k.wall_forces(self._x, self._v, self._w, self._radius, self._mass, self._inertia,
+                          self._mat, self._active, self._table, self._pacc, self._wowner,
+                          self._wstart, self._welem, self._whist, wa.kind, wa.params,
+                          wa.material, wa.wall, self._wpre, self._models, dt_hist)
         stats = k.gather(
             self._x, self._v, self._w, self._acc, self._alpha, self._radius, self._mass,
-            self._inertia, self._mat, self._fixed, self._active, self._table, self.gravity,
-            self._pacc,
-            self._wstart, self._welem, self._whist, wa.kind, wa.params, wa.material, wa.wall,
-            self._wpre, self._models, self.dt if not first else 0.0, kick,
+            self._inertia, self._fixed, self._active, self.gravity, self._pacc,
+            self.dt if not first else 0.0, kick,
             drift_next, self._x_ref, self._domain_lo, self._domain_hi)
         t2 = _time.perf_counter()
         self.timings["pair_forces"] += t1 - t0

@@ -406,6 +406,7 @@ class Kernels:
     pair_forces: Callable
     pair_prepare: Callable
     wall_prepare: Callable
+    wall_forces: Callable
     gather: Callable
 
 
@@ -417,7 +418,7 @@ def kernels_for(registry: Registry) -> Kernels:
 
     if registry.fingerprint() == REGISTRY.fingerprint():
         return Kernels(forces.contact, forces.pair_forces, forces.pair_prepare,
-                       forces.wall_prepare, forces.gather)
+                       forces.wall_prepare, forces.wall_forces, forces.gather)
     return _rebound(registry)
 
 
@@ -471,7 +472,8 @@ def _rebound(registry: Registry) -> Kernels:
         mod = importlib.util.module_from_spec(spec)
         sys.modules[name] = mod
         spec.loader.exec_module(mod)
-    return Kernels(mod.contact, mod.pair_forces, mod.pair_prepare, mod.wall_prepare, mod.gather)
+    return Kernels(mod.contact, mod.pair_forces, mod.pair_prepare, mod.wall_prepare,
+                   mod.wall_forces, mod.gather)
 
 
 def _write_default_dispatch() -> None:
