@@ -304,6 +304,13 @@ def _redundant_triangle_contact(q, i, x, ri, w_start, w_elem, w_kind, w_params, 
     return False
 
 
+@numba.njit(cache=True, inline="always")
+def _particle_sums(acc_pair, i):
+    """Particle ``i``'s contact sums: force (3, N), torque (3, N·m), type-A μ_r F (N)."""
+    return (acc_pair[i, 0], acc_pair[i, 1], acc_pair[i, 2], acc_pair[i, 3], acc_pair[i, 4],
+            acc_pair[i, 5], acc_pair[i, 6])
+
+
 @numba.njit(cache=True, parallel=True, error_model="numpy")
 def wall_forces(x, v, w, radius, mass, inertia, mat, active, table, acc_pair, w_owner,
                 w_start, w_elem, w_hist, w_kind, w_params, w_mat, w_wall, w_pre, models, dt):
@@ -320,13 +327,7 @@ def wall_forces(x, v, w, radius, mass, inertia, mat, active, table, acc_pair, w_
         if not active[i]:
             continue
         ri = radius[i]
-        fx = acc_pair[i, 0]
-        fy = acc_pair[i, 1]
-        fz = acc_pair[i, 2]
-        tx = acc_pair[i, 3]
-        ty = acc_pair[i, 4]
-        tz = acc_pair[i, 5]
-        ta = acc_pair[i, 6]
+        fx, fy, fz, tx, ty, tz, ta = _particle_sums(acc_pair, i)
         mi = mat[i]
         for q in range(w_start[i], w_start[i + 1]):
             e = w_elem[q]
@@ -401,13 +402,7 @@ def gather(x, v, w, acc, alpha, radius, mass, inertia, fixed, active, gravity, a
                 alpha[i, h] = 0.0
         ri = radius[i]
         # the contacts' sums (pair_forces, wall_forces), read and cleared for the next step
-        fx = acc_pair[i, 0]
-        fy = acc_pair[i, 1]
-        fz = acc_pair[i, 2]
-        tx = acc_pair[i, 3]
-        ty = acc_pair[i, 4]
-        tz = acc_pair[i, 5]
-        ta = acc_pair[i, 6]
+        fx, fy, fz, tx, ty, tz, ta = _particle_sums(acc_pair, i)
         for h in range(ACC_COLUMNS):
             acc_pair[i, h] = 0.0
         if not fixed[i]:
