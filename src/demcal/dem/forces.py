@@ -245,8 +245,9 @@ def wall_prepare(w_start, w_elem, w_mat, radius, mat, table, models, w_pre):
     """Per wall candidate, at rebuilds: the normal model's constant and its reach (m), with
     R* = R_i (:data:`WALL_CONSTANTS` columns of ``w_pre``, filled in place and returned).
 
-    The gather would otherwise evaluate them for every candidate at every step (for JKR a
-    cube root each: a sixth of the gather's time on a packing in a box).
+    The wall pass (:func:`wall_forces`) would otherwise evaluate them for every candidate at
+    every step (for JKR a cube root each: 15 % of the gather's time on a packing in a box,
+    when the walls were still part of it).
     """
     for i in prange(w_start.shape[0] - 1):
         for q in range(w_start[i], w_start[i + 1]):
@@ -319,8 +320,9 @@ def wall_forces(x, v, w, radius, mass, inertia, mat, active, table, acc_pair, w_
     ``w_owner`` lists the particles that have wall candidates (set at rebuilds); each
     owns its candidates and their history, so the loop over them is race-free. A pass of
     its own rather than a part of :func:`gather`: the contact law inlined into the gather's
-    loop over every particle made that loop a third slower for all of them, though only
-    one sphere in eight of a packing in a box has a wall candidate.
+    loop over every particle made that loop half as slow again for all of them (1.56
+    against 1.04 ms per step on the 50k packing), though only one sphere in eight there
+    has a wall candidate.
     """
     for s in prange(w_owner.shape[0]):
         i = w_owner[s]

@@ -603,8 +603,7 @@ class Simulation:
                           wa.material, wa.wall, self._wpre, self._models, dt_hist)
         stats = k.gather(
             self._x, self._v, self._w, self._acc, self._alpha, self._radius, self._mass,
-            self._inertia, self._fixed, self._active, self.gravity, self._pacc,
-            self.dt if not first else 0.0, kick,
+            self._inertia, self._fixed, self._active, self.gravity, self._pacc, dt_hist, kick,
             drift_next, self._x_ref, self._domain_lo, self._domain_hi)
         t2 = _time.perf_counter()
         self.timings["pair_forces"] += t1 - t0
