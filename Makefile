@@ -6,20 +6,47 @@ DEMCAL := $(VENV)/bin/demcal
 STAMP  := $(VENV)/.installed
 RUNS   := runs
 
-.PHONY: install test demo bench bench-lammps clean
+LOCK   := requirements.lock
+LAMMPS_STAMP := $(VENV)/.installed-lammps
+# pip reads the lock as constraints: every package it installs, direct or not, at the lock's
+# version. pyproject.toml keeps open ranges for `pip install demcal` into a user's own env.
+PIP    := $(PY) -m pip install -q -c $(LOCK)
+
+.PHONY: install test demo bench bench-lammps lock check-lock clean
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install -q --upgrade pip
+	$(PIP) pip setuptools wheel
 
-$(STAMP): $(PY) pyproject.toml
-	$(PY) -m pip install -q -e ".[test]"
+$(STAMP): $(PY) pyproject.toml $(LOCK)
+	$(PIP) --no-build-isolation -e ".[test]"
+	$(PY) tools/check_lock.py $(LOCK)
 	touch $(STAMP)
+
+# The LAMMPS reference engine (optional extra `lammps`): the force-for-force checks and the
+# command-scene example that calibrates with LAMMPS run in `make test` (and so in CI).
+$(LAMMPS_STAMP): $(STAMP)
+	$(PIP) --no-build-isolation -e ".[test,lammps]"
+	$(PY) tools/check_lock.py $(LOCK)
+	touch $(LAMMPS_STAMP)
 
 install: $(STAMP)
 
-test: $(STAMP)
-	$(PY) -m pytest -q -n 2 tests
+test: $(LAMMPS_STAMP)
+	LD_LIBRARY_PATH=$(CURDIR)/$(VENV)/lib$${LD_LIBRARY_PATH:+:$$LD_LIBRARY_PATH} $(PY) -m pytest -q -n 2 tests
+
+# Every installed package at the lock's version (also run by each install above).
+check-lock: $(STAMP)
+	$(PY) tools/check_lock.py $(LOCK)
+
+# Refresh the lock on purpose: resolve pyproject's ranges afresh in a throw-away venv.
+lock:
+	rm -rf .lock-venv
+	$(PYTHON) -m venv .lock-venv
+	.lock-venv/bin/python -m pip install -q --upgrade pip setuptools wheel
+	.lock-venv/bin/python -m pip install -q -e ".[test,lammps]"
+	.lock-venv/bin/python tools/freeze_lock.py $(LOCK)
+	rm -rf .lock-venv
 
 # The whole chain on the bundled examples: photos → AoR; one DEM AoR test; a small
 # calibration campaign (screening → response surface → optimizer → verification).
@@ -37,8 +64,7 @@ bench: $(STAMP)
 	$(PY) benchmarks/bench_engine.py --skip-lammps
 
 # The engine benchmark side by side with LAMMPS (optional extra: lammps + mpich from PyPI).
-bench-lammps: $(STAMP)
-	$(PY) -m pip install -q -e ".[test,lammps]"
+bench-lammps: $(LAMMPS_STAMP)
 	$(PY) benchmarks/bench_engine.py
 
 clean:

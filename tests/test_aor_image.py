@@ -6,6 +6,7 @@ from pathlib import Path
 import imageio.v3 as iio
 import numpy as np
 import pytest
+from approx_json import assert_json_close, perturbed
 
 from demcal.aor import gaussian_aor
 from demcal.aor.examples import EXAMPLES
@@ -161,13 +162,16 @@ def test_heap_cut_by_the_frame_cannot_use_base_diameter(tmp_path):
     photo_profile(tmp_path / "cut.png", mm_per_px=S)           # a given scale still works
 
 
-def test_example_generator_reproduces_bundled_answer(tmp_path):
+@pytest.mark.parametrize("eps", [0.0, 1e-8, -1e-8])
+def test_example_generator_reproduces_bundled_answer(tmp_path, eps):
+    # field by field: the answer's floats come from arctan/exp and differ in their last bits
+    # from one CPU to another; eps shows the comparison tolerates 1e-8 (approx_json.py)
     from demcal.aor.examples import make_example_photos
 
     make_example_photos(tmp_path, names=["replicate_1.jpg"])
     new = json.loads((tmp_path / "replicate_1.json").read_text())
     old = json.loads((EXAMPLES_DIR / "replicate_1.json").read_text())
-    assert new == old
+    assert_json_close(perturbed(new, eps), old)
     a = iio.imread(tmp_path / "replicate_1.jpg").astype(int)
     b = iio.imread(EXAMPLES_DIR / "replicate_1.jpg").astype(int)
     assert np.abs(a - b).mean() < 1.0
@@ -229,3 +233,15 @@ def test_given_tilt_equals_measured(tmp_path):
     assert given.profile.height_mm == pytest.approx(measured.profile.height_mm, abs=S)
     assert gaussian_aor(given.profile).angle_deg == pytest.approx(
         gaussian_aor(measured.profile).angle_deg, abs=0.05)
+
+
+def test_answer_comparison_catches_a_real_difference():
+    # the tolerance is there, and it is not so loose that a wrong answer passes
+    from approx_json import json_mismatches
+
+    old = json.loads((EXAMPLES_DIR / "replicate_1.json").read_text())
+    assert json_mismatches(perturbed(old, 1e-8), old) == []
+    assert json_mismatches(perturbed(old, 1e-4), old)            # 1e-4 deg is a real change
+    changed = json.loads(json.dumps(old))
+    changed["model"] = "cone"
+    assert json_mismatches(changed, old) == [".model: 'cone' != 'gaussian'"]

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from approx_json import assert_json_close, perturbed
 
 from demcal.aor.examples import PHOTO_CASES
 from demcal.aor.photos import PhotoOptions, measure_one
@@ -271,13 +272,17 @@ def test_background_sample_point_measures_the_light_heap():
     _check(rec, info["answer"], "both", True)
 
 
-def test_case_generator_reproduces_the_bundled_case(tmp_path):
+@pytest.mark.parametrize("eps", [0.0, 1e-8, -1e-8])
+def test_case_generator_reproduces_the_bundled_case(tmp_path, eps):
+    # field by field: the answer comes from iterative fits (1e-8 deg apart across CPUs of one
+    # kind); eps shows the comparison tolerates that (tests/approx_json.py)
     import imageio.v3 as iio
 
     from demcal.aor.examples import make_case_photos
 
     make_case_photos(tmp_path, names=["half_heap_right.jpg"])
-    assert _info("half_heap_right.jpg") == json.loads((tmp_path / "half_heap_right.json").read_text())
+    new = json.loads((tmp_path / "half_heap_right.json").read_text())
+    assert_json_close(perturbed(new, eps), _info("half_heap_right.jpg"))
     a = iio.imread(tmp_path / "half_heap_right.jpg").astype(int)
     b = iio.imread(EXAMPLES_DIR / "half_heap_right.jpg").astype(int)
     assert np.abs(a - b).mean() < 1.0

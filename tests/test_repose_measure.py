@@ -140,16 +140,21 @@ def test_a_column_is_a_tower_not_a_failure():
     assert m.height_diameter_deg > 60.0
 
 
-def test_overhang_profile_is_the_outer_envelope_a_photo_sees():
+@pytest.mark.parametrize("shift_m", [0.0, 1e-8, -1e-8, 1e-11])
+def test_overhang_profile_is_the_outer_envelope_a_photo_sees(shift_m):
     """A column with a ledge sticking out 8 mm high: beneath the ledge there is no material,
-    but the side view (as a photo's upper contour) runs along the ledge's top."""
+    but the side view (as a photo's upper contour) runs along the ledge's top.
+
+    ``shift_m`` moves the whole heap by far less than a pixel: the render's grid is centred on
+    the centroid, so the last bits of the centroid decide on which side of a pixel edge each
+    flank falls (9.75 or 10.0 mm here for the render, 9.5 mm for the photo path)."""
     from demcal.aor import heap_profile
     from demcal.aor.image import image_profile
     from demcal.aor.render import silhouette_image
 
     c, _ = sphere_heap(lambda rho: np.where(rho < 6.0, 20.0, 0.0), 1e-3, 12.0)
     ledge = np.c_[np.arange(7e-3, 15e-3, 2e-3), np.zeros(4), np.full(4, 8e-3)]  # touching
-    c = np.vstack([c, ledge])
+    c = np.vstack([c, ledge]) + [shift_m, 0.0, 0.0]
     r = np.full(len(c), 1e-3)
     prof = heap_profile(c, r, pixel_mm=0.25, azimuths_deg=(0.0,))
     x0 = c[:, 0].mean() * 1e3                       # the profile is centred on the centroid
@@ -158,7 +163,11 @@ def test_overhang_profile_is_the_outer_envelope_a_photo_sees():
     img, _ = silhouette_image(c, r, mm_per_px=0.25, azimuth_deg=0.0)
     photo = image_profile(np.where(img, 0, 255).astype(np.uint8), mm_per_px=0.25).profile
     assert prof.height_mm == pytest.approx(photo.height_mm, abs=0.25)
-    assert prof.base_width_mm == pytest.approx(photo.base_width_mm, abs=0.5)
+    # widths are whole pixels (0.25 mm) in both paths and each flank may land one pixel apart:
+    # up to 2 px = 0.5 mm. The bound sits half a pixel beyond (0.625 mm), between the allowed
+    # 2 px and the failing 3 px, so float noise in the centroid can never decide the test.
+    px = 0.25
+    assert abs(prof.base_width_mm - photo.base_width_mm) < 2.5 * px
 
 
 def test_side_view_draws_the_per_flank_fit_through_the_fit_object(tmp_path, monkeypatch):
