@@ -42,6 +42,7 @@ def _register_all() -> None:
 
     for module in (aor, doe, moisture, simulate, repose, calibrate, demo):
         module.register(app)
+    from demcal.cli import serve; serve.register(app)   # noqa: E702 (demcal serve)
 
 
 _register_all()
