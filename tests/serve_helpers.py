@@ -66,3 +66,78 @@ def dead_pid() -> int:
         os._exit(0)
     os.waitpid(pid, 0)
     return pid
+
+
+def start_server(root: Path, *extra: str, timeout: float = 60.0):
+    """Start ``python -m demcal serve ROOT --port 0`` in its own process group:
+    (the process, its URL). Stop it with :func:`stop_server`."""
+    import selectors
+    import subprocess
+    import sys
+    import time
+
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(
+        [str(REPO / "src"), os.environ.get("PYTHONPATH", "")]), "NUMBA_NUM_THREADS": "1"}
+    proc = subprocess.Popen([sys.executable, "-m", "demcal", "serve", str(root), "--port", "0",
+                             *extra], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=env, start_new_session=True)
+    sel = selectors.DefaultSelector()
+    sel.register(proc.stdout, selectors.EVENT_READ)
+    t_end = time.monotonic() + timeout
+    line = ""
+    while time.monotonic() < t_end and proc.poll() is None:
+        if sel.select(timeout=0.5):
+            line = proc.stdout.readline()
+            break
+    sel.close()
+    if " at http" not in line:
+        stop_server(proc)
+        raise RuntimeError(f"demcal serve did not start: {line!r} {proc.stderr.read()[-2000:]!r}")
+    url = line.split(" at ", 1)[1].split()[0].rstrip("/")
+    _wait_http(url, t_end)
+    return proc, url
+
+
+def _wait_http(url: str, t_end: float) -> None:
+    import time
+    import urllib.request
+
+    while True:
+        try:
+            with urllib.request.urlopen(url + "/api/campaigns", timeout=2):
+                return
+        except OSError:
+            if time.monotonic() > t_end:
+                raise
+            time.sleep(0.2)
+
+
+def stop_server(proc, timeout: float = 15.0) -> int:
+    """Ctrl-C (SIGINT) the server, then kill its process group if it lingers; its exit code."""
+    import signal
+    import subprocess
+
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    for f in (proc.stdout, proc.stderr):
+        if f is not None:
+            f.close()
+    return proc.returncode
+
+
+def group_alive(pgid: int) -> bool:
+    """True if any process of the process group ``pgid`` is left."""
+    import signal
+
+    try:
+        os.killpg(pgid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True

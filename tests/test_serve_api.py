@@ -10,14 +10,11 @@ from pathlib import Path
 
 import pytest
 
-pytest.importorskip("starlette")
-pytest.importorskip("httpx")
+from starlette.testclient import TestClient
 
-from starlette.testclient import TestClient  # noqa: E402
-
-from demcal.calibrate.store import RunStore  # noqa: E402
-from demcal.serve import create_app  # noqa: E402
-from serve_helpers import PHOTOS, dead_pid, key, make_campaign, tiny_png  # noqa: E402
+from demcal.calibrate.store import RunStore
+from demcal.serve import create_app
+from serve_helpers import PHOTOS, dead_pid, key, make_campaign, tiny_png
 
 STATUS_DONE = {"state": "finished", "strategy": "study", "scene": "repose", "stage": "verify",
                "round": None, "planned": 4, "done": 3, "failed": 1,
@@ -409,3 +406,16 @@ def test_malformed_requests_are_4xx(client, monkeypatch):
     r = client.post("/api/aor", files=[("photos", (f"{i}.png", png)) for i in range(3)],
                     data={"mm-per-px": "0.1"})
     assert r.status_code == 413 and "at most 2" in r.json()["error"]
+
+
+def test_a_running_folder_without_json_reads_campaign_toml_and_the_lock_pid(tmp_path):
+    d = make_campaign(tmp_path / "r" / "live", n_done=2, n_failed=0)
+    (d / "campaign.toml").write_text('name = "from toml"\nscene = "command"\n')
+    (d / ".campaign.lock").write_text(f"{os.getppid()}\n")      # a live process, not us
+    with TestClient(create_app(tmp_path / "r")) as c:
+        s = c.get("/api/campaign/live").json()
+    assert (s["title"], s["scene"], s["strategy"]) == ("from toml", "command", "study")
+    assert s["state"] == "running" and s["done"] == 2
+    (d / ".campaign.lock").write_text(f"{dead_pid()}\n")
+    with TestClient(create_app(tmp_path / "r")) as c:
+        assert c.get("/api/campaign/live").json()["state"] == "interrupted"

@@ -50,6 +50,18 @@ def _read_json(path: Path) -> Any:
         return None
 
 
+def _read_toml(path: Path) -> dict:
+    """The campaign file copied into the folder (``campaign.toml``), or {}."""
+    import tomllib
+
+    try:
+        with open(path, "rb") as fh:
+            data = tomllib.load(fh)
+    except (OSError, ValueError, UnicodeDecodeError):
+        return {}
+    return data if isinstance(data, dict) else {}
+
+
 def _is_campaign(d: Path) -> bool:
     return any((d / m).is_file() for m in MARKERS)
 
@@ -244,11 +256,19 @@ def campaign_summary(name: str, d: Path) -> dict:
         done = counts.get("done", 0) if done is None else done
         failed = counts.get("failed", 0) if failed is None else failed
     planned = st.get("planned")
+    toml = _read_toml(d / "campaign.toml") if not (cal and st) else {}
+
+    def pick(key: str) -> Any:
+        for src in (st, cal, toml):
+            v = src.get(key)
+            if isinstance(v, str) and v:
+                return v
+        return None
     return {
         "name": name,
-        "title": cal.get("name") or st.get("name"),
-        "scene": st.get("scene") or cal.get("scene"),
-        "strategy": st.get("strategy") or cal.get("strategy"),
+        "title": pick("name"),
+        "scene": pick("scene") or ("repose" if toml else None),   # the config's defaults
+        "strategy": pick("strategy") or ("study" if toml else None),
         "state": state,
         "state_reason": why,
         "stage": st.get("stage"),

@@ -30,7 +30,7 @@ th{background:#eef1f5}td.l,th.l{text-align:left}
 .state-interrupted,.state-failed{background:#f9d6d5}.state-unknown{background:#e6e6e6}
 .verdict-verified{color:#137a31;font-weight:700}.verdict-not_verified,.verdict-failed{color:#b3261e;font-weight:700}
 .run-failed td{color:#b3261e}.run-running td{color:#8a6d00}
-.figs img{max-width:560px;margin:.3em;border:1px solid #d5dae1;background:#fff}
+.figs img{max-width:560px;margin:.3em;vertical-align:top;border:1px solid #d5dae1;background:#fff}
 .muted{color:#69727d}.err{color:#b3261e}
 .card{background:#fff;border:1px solid #d5dae1;padding:.6em .9em;margin:.5em 0 1em;display:inline-block}
 #drop{border:2px dashed #8da2bb;padding:1em;background:#fff;text-align:center;margin-bottom:.6em}
