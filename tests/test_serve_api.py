@@ -419,3 +419,19 @@ def test_a_running_folder_without_json_reads_campaign_toml_and_the_lock_pid(tmp_
     (d / ".campaign.lock").write_text(f"{dead_pid()}\n")
     with TestClient(create_app(tmp_path / "r")) as c:
         assert c.get("/api/campaign/live").json()["state"] == "interrupted"
+
+
+def test_a_running_status_json_with_a_live_pid_and_a_flat_best(tmp_path):
+    status = {"state": "running", "strategy": "bayes", "scene": "command", "stage": "bayes",
+              "round": 2, "planned": 20, "done": 7, "failed": 0, "pid": os.getpid(),
+              "best": {"mu_r": 0.12, "gamma": 0.05, "predicted": 41.8}, "verdict": None,
+              "updated_utc": "2026-12-18T15:40:00Z"}
+    make_campaign(tmp_path / "r" / "b", n_done=7, n_failed=0, status=status)
+    with TestClient(create_app(tmp_path / "r")) as c:
+        s = c.get("/api/campaign/b").json()
+        page = c.get("/campaign/b/live").text
+    assert (s["state"], s["done"], s["planned"], s["round"]) == ("running", 7, 20, 2)
+    assert s["best"] == {"factors": {"mu_r": 0.12, "gamma": 0.05}, "predicted": 41.8}
+    assert s["verdict"] is None and s["updated_utc"] == "2026-12-18T15:40:00Z"
+    assert "data-state='running'" in page and "<span id=planned>20</span>" in page
+    assert "mu_r = 0.12, gamma = 0.05 → 41.8" in page

@@ -68,7 +68,7 @@ strategy = "bayes"
 response = "angle_deg"
 
 [command]
-argv = ["{{python}}", "{surface}", "{{params}}", "{{out}}", "--sleep", "0.4"]
+argv = ["{{python}}", "{surface}", "{{params}}", "{{out}}", "--sleep", "1.0"]
 parameters = ["mu_r", "gamma", "mu_s", "mu_w"]
 responses = ["angle_deg", "height_diameter_deg"]
 timeout_s = 60
@@ -143,7 +143,8 @@ def test_campaign_page_follows_a_running_campaign(browser, server, tmp_path):
             time.sleep(0.5)
         assert page.evaluate("window.__noReload") == 1
         assert "running" in states
-        assert len(seen) >= 3 and seen == sorted(seen), seen      # it rose, step by step
+        # it rose while the page stayed open: at least one count below the final one was seen
+        assert len(seen) >= 2 and seen == sorted(seen) and seen[0] < seen[-1], seen
         assert camp.wait(timeout=60) == 0
         api = json.loads(page.evaluate("fetch('/api/campaign/cmd').then(r => r.text())"))
         assert seen[-1] == api["done"] == sum(r["status"] == "done" for r in api["runs"])

@@ -78,32 +78,32 @@ def create_app(root: str | Path) -> Starlette:
             raise HTTPException(404, f"no campaign {name!r} under {root}")
         return name, found[name]
 
+    def _summaries() -> list[dict]:
+        return [campaign_summary(n, d) for n, d in find_campaigns(root).items()]
+
     async def index(request: Request) -> Response:
-        found = await run_in_threadpool(find_campaigns, root)
-        summaries = [campaign_summary(n, d) for n, d in found.items()]
+        summaries = await run_in_threadpool(_summaries)
         return HTMLResponse(pages.campaigns_page(str(root), summaries))
 
     async def api_campaigns(request: Request) -> Response:
-        def work():
-            return [campaign_summary(n, d) for n, d in find_campaigns(root).items()]
-        return JSONResponse({"root": str(root), "campaigns": await run_in_threadpool(work)})
+        return JSONResponse({"root": str(root), "campaigns": await run_in_threadpool(_summaries)})
 
     async def api_campaign(request: Request) -> Response:
-        name, d = _campaign(request.path_params["name"])
+        name, d = await run_in_threadpool(_campaign, request.path_params["name"])
         return JSONResponse(await run_in_threadpool(campaign_detail, name, d))
 
     async def campaign(request: Request) -> Response:
-        name, d = _campaign(request.path_params["name"])
+        name, d = await run_in_threadpool(_campaign, request.path_params["name"])
         return HTMLResponse(pages.campaign_page(await run_in_threadpool(campaign_detail, name, d)))
 
     async def campaign_live(request: Request) -> Response:
-        name, d = _campaign(request.path_params["name"])
+        name, d = await run_in_threadpool(_campaign, request.path_params["name"])
         return HTMLResponse(pages.campaign_live(await run_in_threadpool(campaign_detail, name, d)),
                             headers={"Cache-Control": "no-store"})
 
     async def file(request: Request) -> Response:
         path = request.path_params["path"]
-        found = find_campaigns(root)
+        found = await run_in_threadpool(find_campaigns, root)
         # the longest campaign name that is a folder prefix of the path
         for name in sorted(found, key=len, reverse=True):
             if path.startswith(name + "/"):

@@ -15,9 +15,14 @@
   }
 
   function addFiles(list) {
+    let skipped = 0;
     for (const f of list) {
-      if (photos.length >= 20) break;
+      if (photos.length >= 20) { skipped++; continue; }
       photos.push({file: f, url: URL.createObjectURL(f), w: 0, h: 0, roi: null});
+    }
+    if (skipped) {
+      $("status").textContent = skipped + " photo(s) left out: at most 20 in one measurement";
+      $("status").className = "err";
     }
     renderThumbs();
     if (sel < 0 && photos.length) select(0);
@@ -42,6 +47,12 @@
       canvas.width = img.clientWidth; canvas.height = img.clientHeight;
       draw();
       img.dataset.ready = "1";
+    };
+    img.onerror = () => {   // e.g. a TIFF: the server reads it, this browser cannot show it
+      canvas.width = 0; canvas.height = 0;
+      $("status").textContent = photos[i].file.name + ": this browser cannot show the photo; " +
+        "it can still be measured (whole, or with a ROI typed into the CLI)";
+      $("status").className = "muted";
     };
     img.dataset.ready = "0";
     img.src = photos[i].url;
