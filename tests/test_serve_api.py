@@ -435,3 +435,19 @@ def test_a_running_status_json_with_a_live_pid_and_a_flat_best(tmp_path):
     assert s["verdict"] is None and s["updated_utc"] == "2026-12-18T15:40:00Z"
     assert "data-state='running'" in page and "<span id=planned>20</span>" in page
     assert "mu_r = 0.12, gamma = 0.05 → 41.8" in page
+
+
+def test_a_foreign_host_header_is_refused_when_serving_locally(root):
+    from demcal.cli.serve import LOCAL_HOSTS
+    from demcal.serve.app import host_name
+
+    assert [host_name(h) for h in ("127.0.0.1:8765", "[::1]:8765", "LOCALHOST", "a.b:1")] == \
+        ["127.0.0.1", "::1", "localhost", "a.b"]
+    app = create_app(root, allowed_hosts=LOCAL_HOSTS)
+    for base in ("http://127.0.0.1:8765", "http://localhost:8765", "http://[::1]:8765"):
+        with TestClient(app, base_url=base) as c:
+            assert c.get("/api/campaigns").status_code == 200, base
+    with TestClient(app, base_url="http://evil.example:8765") as c:   # DNS rebinding
+        for url in ("/api/campaigns", "/", "/file/study/pareto.png"):
+            r = c.get(url)
+            assert r.status_code == 400 and "is not served" in r.json()["error"]

@@ -65,8 +65,9 @@ def serve(
     typer.echo(f"demcal serve: {root.resolve()} at http://{shown}:{bound}/  (Ctrl-C stops it)")
     sys.stdout.flush()
     try:
-        config = uvicorn.Config(create_app(root), log_level="warning", access_log=False,
-                                lifespan="off", timeout_graceful_shutdown=2)
+        allowed = LOCAL_HOSTS if host in LOCAL_HOSTS else None   # another host: any name
+        config = uvicorn.Config(create_app(root, allowed_hosts=allowed), log_level="warning",
+                                access_log=False, lifespan="off", timeout_graceful_shutdown=2)
         uvicorn.Server(config).run(sockets=[sock])
     except KeyboardInterrupt:     # uvicorn stops gracefully, then re-raises the Ctrl-C
         pass

@@ -16,8 +16,8 @@ from __future__ import annotations
 __all__ = ["create_app"]
 
 
-def create_app(root):
+def create_app(root, *, allowed_hosts=None):
     """The ASGI app serving ``root`` (see :func:`demcal.serve.app.create_app`)."""
     from demcal.serve.app import create_app as _create
 
-    return _create(root)
+    return _create(root, allowed_hosts=allowed_hosts)

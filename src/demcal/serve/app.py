@@ -65,8 +65,39 @@ class _LimitedReceive:
         return msg
 
 
-def create_app(root: str | Path) -> Starlette:
-    """The app serving the campaign folders under ``root`` (which must exist)."""
+def host_name(header: str) -> str:
+    """The host of a ``Host`` header, without the port (``[::1]:8765`` → ``::1``)."""
+    h = header.strip().lower()
+    if h.startswith("["):
+        return h[1:h.find("]")] if "]" in h else h
+    return h.rsplit(":", 1)[0] if h.count(":") == 1 else h
+
+
+class _HostCheck:
+    """Refuse (400) a request whose ``Host`` is not one of ``allowed``: a page of another
+    site that re-points its name at 127.0.0.1 (DNS rebinding) cannot read the campaigns."""
+
+    def __init__(self, app, allowed: frozenset[str]):
+        self.app, self.allowed = app, allowed
+
+    async def __call__(self, scope, receive, send):
+        if scope["type"] == "http":
+            host = dict(scope.get("headers") or []).get(b"host", b"").decode("latin-1")
+            if host_name(host) not in self.allowed:
+                resp = JSONResponse({"error": f"Host {host!r} is not served: open the page as "
+                                              "http://127.0.0.1:PORT/ (or start demcal serve "
+                                              "with --host)"}, status_code=400)
+                await resp(scope, receive, send)
+                return
+        await self.app(scope, receive, send)
+
+
+def create_app(root: str | Path, *, allowed_hosts: tuple[str, ...] | None = None):
+    """The app serving the campaign folders under ``root`` (which must exist).
+
+    ``allowed_hosts``: the host names a request's ``Host`` header may carry (``demcal
+    serve`` passes 127.0.0.1, localhost and ::1 when it listens locally); None: any.
+    """
     root = Path(root).resolve()
 
     def _is_api(request: Request) -> bool:
@@ -191,5 +222,8 @@ def create_app(root: str | Path) -> Starlette:
         Route("/file/{path:path}", file),
         Route("/static/{name}", static),
     ]
-    return Starlette(routes=routes, exception_handlers={HTTPException: http_error,
-                                                        InputError: input_error})
+    app = Starlette(routes=routes, exception_handlers={HTTPException: http_error,
+                                                       InputError: input_error})
+    if allowed_hosts is None:
+        return app
+    return _HostCheck(app, frozenset(h.lower() for h in allowed_hosts))
