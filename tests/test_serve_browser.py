@@ -21,11 +21,12 @@ from pathlib import Path
 
 import pytest
 
-CHROMIUM = Path("/usr/bin/chromium")
+#: Debian's Chromium; DEMCAL_CHROMIUM may name another Chromium executable.
+CHROMIUM = Path(os.environ.get("DEMCAL_CHROMIUM", "/usr/bin/chromium"))
 if not CHROMIUM.exists():
-    pytest.skip("browser tests need Chromium at /usr/bin/chromium: install it with "
-                "`sudo apt-get install -y chromium` (Debian/Ubuntu; .ci/run does this)",
-                allow_module_level=True)
+    pytest.skip(f"browser tests need Chromium at {CHROMIUM}: install it with "
+                "`sudo apt-get install -y chromium` (Debian/Ubuntu; .ci/run does this), "
+                "or set DEMCAL_CHROMIUM to a Chromium executable", allow_module_level=True)
 playwright_sync = pytest.importorskip(
     "playwright.sync_api", reason="browser tests need the Python package playwright "
                                   "(pip install -e '.[test]')")
