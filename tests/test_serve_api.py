@@ -451,3 +451,18 @@ def test_a_foreign_host_header_is_refused_when_serving_locally(root):
         for url in ("/api/campaigns", "/", "/file/study/pareto.png"):
             r = c.get(url)
             assert r.status_code == 400 and "is not served" in r.json()["error"]
+
+
+def test_nested_and_spaced_campaign_names(tmp_path):
+    r = tmp_path / "r"
+    make_campaign(r / "group" / "my camp", n_done=1, n_failed=0)
+    make_campaign(r / "group" / "b", n_done=2, n_failed=0)
+    with TestClient(create_app(r)) as c:
+        names = [x["name"] for x in c.get("/api/campaigns").json()["campaigns"]]
+        assert names == ["group/b", "group/my camp"]
+        assert c.get("/api/campaign/group/my%20camp").json()["done"] == 1
+        page = c.get("/").text
+        assert "/campaign/group/my%20camp" in page
+        assert "<span id=done>2</span>" in c.get("/campaign/group/b/live").text
+        assert c.get("/file/group/my%20camp/pareto.png").status_code == 200
+        assert c.get("/file/group/pareto.png").status_code == 404
