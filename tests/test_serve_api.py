@@ -360,9 +360,12 @@ def test_pixel_count_over_the_cli_limit_is_413(client, monkeypatch):
                     data={"mm-per-px": "0.1"})
     assert r.status_code == 413
     assert r.json()["error"].startswith("huge.png: image too large")
-    from demcal.aor import image
+    import sys
 
-    monkeypatch.setattr(image, "MAX_PIXELS", 1000)      # the CLI's limit, lowered
+    from demcal.aor.image import read_image
+
+    # the CLI's limit, lowered where read_image reads it
+    monkeypatch.setattr(sys.modules[read_image.__module__], "MAX_PIXELS", 1000)
     r = _post(client, [str(PHOTOS / "replicate_1.jpg")], {"base-diameter-mm": "150"})
     assert r.status_code == 413
     assert r.json()["error"].startswith("replicate_1.jpg: image too large (")
@@ -466,3 +469,16 @@ def test_nested_and_spaced_campaign_names(tmp_path):
         assert "<span id=done>2</span>" in c.get("/campaign/group/b/live").text
         assert c.get("/file/group/my%20camp/pareto.png").status_code == 200
         assert c.get("/file/group/pareto.png").status_code == 404
+
+
+def test_force_is_taken_where_the_cli_has_it(client, capsys, monkeypatch):
+    from demcal.serve.photos import supports_force
+
+    photo = str(PHOTOS / "replicate_1.jpg")
+    r = _post(client, [photo], {"base-diameter-mm": "150", "force": "1"})
+    if not supports_force():
+        assert r.status_code == 422 and "unknown option 'force'" in r.json()["error"]
+        return
+    code, cli, _ = _cli_json([photo, "--base-diameter-mm", "150", "--force"], capsys, monkeypatch)
+    assert r.status_code == 200 and code == 0
+    _same(r.json(), cli)

@@ -153,9 +153,10 @@ def create_app(root: str | Path, *, allowed_hosts: tuple[str, ...] | None = None
 
     async def photos(request: Request) -> Response:
         from demcal.aor.image import MAX_PIXELS
+        from demcal.serve.photos import supports_force
 
         return HTMLResponse(pages.photos_page(MAX_UPLOAD_BYTES / 2**20, MAX_PHOTOS,
-                                              MAX_PIXELS / 1e6))
+                                              MAX_PIXELS / 1e6, force=supports_force()))
 
     async def api_aor(request: Request) -> Response:
         length = request.headers.get("content-length")

@@ -233,7 +233,7 @@ def campaign_page(d: dict) -> str:
     return layout(title, body, scripts=("/static/campaign.js",))
 
 
-def photos_page(max_mb: float, max_photos: int, max_mpx: float) -> str:
+def photos_page(max_mb: float, max_photos: int, max_mpx: float, force: bool = False) -> str:
     """``/photos``: upload, draw the ROI, measure (``photos.js`` does the browser side)."""
     body = f"""
 <h1>Angle of repose from photos</h1>
@@ -252,6 +252,7 @@ inflection method), from the same code. Up to {max_photos} photos, {max_mb:.0f} 
 <option>light</option></select></label>
 <label>segmentation <select name=segmentation id=segmentation><option>auto</option>
 <option>gray</option><option>background</option></select></label>
+{"<label title='measure even when no segmentation found a plausible mask'><input type=checkbox id=force> force</label>" if force else ""}
 <button id=measure type=button disabled>Measure</button>
 <button id=clearroi type=button>Clear ROI</button>
 <button id=download type=button disabled>Download JSON</button>

@@ -35,10 +35,26 @@ __all__ = ["MAX_UPLOAD_BYTES", "MAX_PHOTOS", "OPTION_NAMES", "UploadError", "opt
 MAX_UPLOAD_BYTES = 64 * 1024 * 1024
 #: Most photos in one request.
 MAX_PHOTOS = 20
-#: The CLI options the form may carry (``demcal aor image --NAME``).
+#: The CLI options the form may carry (``demcal aor image --NAME``); ``force`` where the
+#: installed :class:`demcal.aor.photos.PhotoOptions` has it.
 OPTION_NAMES = ("base-diameter-mm", "mm-per-px", "per-flank", "threshold", "heap", "tilt-deg",
-                "no-tilt-correction", "base-row", "roi", "flank", "segmentation", "background")
-_FLAGS = ("per-flank", "no-tilt-correction")
+                "no-tilt-correction", "base-row", "roi", "flank", "segmentation", "background",
+                "force")
+_FLAGS = ("per-flank", "no-tilt-correction", "force")
+
+
+def supports_force() -> bool:
+    """True if :class:`demcal.aor.photos.PhotoOptions` takes ``force`` (``--force``)."""
+    import dataclasses
+
+    from demcal.aor.photos import PhotoOptions
+
+    return any(f.name == "force" for f in dataclasses.fields(PhotoOptions))
+
+
+def option_names() -> tuple[str, ...]:
+    """The options this installation's ``demcal aor image`` takes (see :data:`OPTION_NAMES`)."""
+    return OPTION_NAMES if supports_force() else tuple(n for n in OPTION_NAMES if n != "force")
 
 _measure_lock = threading.Lock()     # one measurement at a time: the machine is shared
 
@@ -100,7 +116,8 @@ def options_from_form(fields: dict[str, list[str]], n_photos: int) -> list:
     """
     from demcal.aor.photos import PhotoOptions
 
-    known = {n.replace("-", "_"): n for n in OPTION_NAMES}
+    names = option_names()
+    known = {n.replace("-", "_"): n for n in names}
     opts: dict[str, Any] = {}
     rois: list[str] = []
     for raw, values in fields.items():
@@ -109,7 +126,7 @@ def options_from_form(fields: dict[str, list[str]], n_photos: int) -> list:
             continue
         if key not in known:
             raise InputError(f"unknown option {raw!r}; the options are "
-                             f"{', '.join(OPTION_NAMES)} (as for demcal aor image) and plot")
+                             f"{', '.join(names)} (as for demcal aor image) and plot")
         name = known[key]
         values = [v for v in values if v.strip() != ""] if name not in _FLAGS else values
         if not values:
@@ -138,6 +155,8 @@ def options_from_form(fields: dict[str, list[str]], n_photos: int) -> list:
                 base_row=opts.get("base-row"), flank=opts.get("flank", "both"),
                 segmentation=opts.get("segmentation", "auto"),
                 background_xy=opts.get("background"))
+    if "force" in names:
+        base["force"] = opts.get("force", False)
     roi_each = [_numbers(r, 4, "roi", int) for r in rois] or [None]
     if len(roi_each) == 1:
         roi_each = roi_each * n_photos
@@ -146,11 +165,13 @@ def options_from_form(fields: dict[str, list[str]], n_photos: int) -> list:
 
 def check_header(path: Path, shown: str) -> None:
     """Refuse (413) a photo whose header says more pixels than the CLI reads, before decoding."""
+    import sys
+
     from PIL import Image
 
-    from demcal.aor import image
+    from demcal.aor.image import read_image
 
-    limit = image.MAX_PIXELS
+    limit = sys.modules[read_image.__module__].MAX_PIXELS    # the limit read_image applies
     try:
         with Image.open(path) as im:
             w, h = im.size

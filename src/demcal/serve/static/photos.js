@@ -129,6 +129,7 @@
     fd.append("heap", $("heap").value);
     fd.append("segmentation", $("segmentation").value);
     if ($("perflank").checked) fd.append("per-flank", "1");
+    if ($("force") && $("force").checked) fd.append("force", "1");
     fd.append("plot", "1");
     return fd;
   }
