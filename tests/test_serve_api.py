@@ -482,3 +482,18 @@ def test_force_is_taken_where_the_cli_has_it(client, capsys, monkeypatch):
     code, cli, _ = _cli_json([photo, "--base-diameter-mm", "150", "--force"], capsys, monkeypatch)
     assert r.status_code == 200 and code == 0
     _same(r.json(), cli)
+
+
+def test_a_resumed_campaign_shows_the_running_status_not_the_old_result(tmp_path):
+    status = {"state": "running", "pid": os.getpid(), "done": 2, "planned": 5,
+              "best": {"mu_r": 0.3, "predicted": 44.0}, "verdict": None}
+    make_campaign(tmp_path / "r" / "again", status=status, calibration=CALIBRATION)
+    with TestClient(create_app(tmp_path / "r")) as c:
+        s = c.get("/api/campaign/again").json()
+    assert s["state"] == "running" and s["verdict"] is None
+    assert s["best"] == {"factors": {"mu_r": 0.3}, "predicted": 44.0}
+    (tmp_path / "r" / "again" / "status.json").write_text(json.dumps({**status, "state": "finished",
+                                                                     "verdict": "verified"}))
+    with TestClient(create_app(tmp_path / "r")) as c:
+        s = c.get("/api/campaign/again").json()
+    assert s["verdict"] == "verified" and s["best"]["factors"] == {"mu_r": 0.1}  # calibration's

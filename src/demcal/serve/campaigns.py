@@ -206,9 +206,16 @@ def _state(d: Path, status: dict | None, calibration: dict | None) -> tuple[str,
     return "unknown", "no status.json"
 
 
+def _running(status: dict | None) -> bool:
+    return isinstance(status, dict) and status.get("state") == "running"
+
+
 def _verdict(status: dict | None, calibration: dict | None) -> dict:
     """The verdict as written (status.json, then calibration.json); else derived from
-    ``best.verified`` (marked ``derived``)."""
+    ``best.verified`` (marked ``derived``). While status.json says running, a
+    calibration.json is an earlier run's (a resumed campaign): only status.json counts."""
+    if _running(status):
+        calibration = None
     for src in (status, calibration):
         if isinstance(src, dict) and src.get("verdict"):
             return {"verdict": src["verdict"], "reason": (calibration or {}).get("verdict_reason"),
@@ -227,7 +234,10 @@ def _num(v: Any) -> float | None:
 
 
 def _best(status: dict | None, calibration: dict | None) -> dict | None:
-    """The best point: {"factors", "predicted" | "response", "verified", ...} or None."""
+    """The best point: {"factors", "predicted" | "response", "verified", ...} or None
+    (status.json's while it says running, else calibration.json's, else status.json's)."""
+    if _running(status):
+        calibration = None
     if isinstance(calibration, dict) and isinstance(calibration.get("best"), dict):
         return calibration["best"]
     if isinstance(status, dict) and isinstance(status.get("best"), dict):
