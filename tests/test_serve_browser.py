@@ -98,9 +98,15 @@ seed = 0
 
 
 def _shot(page, tmp_path: Path, name: str) -> Path:
+    """Screenshot the whole page into the test's tmp folder (and, when the environment
+    names one in DEMCAL_SERVE_FIGURES, e.g. docs/figures, a copy there)."""
     out = tmp_path / f"serve_{name}.png"
     page.screenshot(path=str(out), full_page=True)
     assert out.stat().st_size > 1000
+    if os.environ.get("DEMCAL_SERVE_FIGURES"):
+        import shutil
+
+        shutil.copyfile(out, Path(os.environ["DEMCAL_SERVE_FIGURES"]) / out.name)
     return out
 
 
@@ -139,17 +145,22 @@ def test_campaign_page_follows_a_running_campaign(browser, server, tmp_path):
                 shot_running = _shot(page, tmp_path, "campaign_running")
             if state == "finished" and page.text_content("#verdict").strip() not in ("", "—"):
                 break
-            assert camp.poll() in (None, 0), (tmp_path / "campaign.log").read_text()
+            assert camp.poll() in (None, 0, 1), (tmp_path / "campaign.log").read_text()
             assert time.monotonic() < t_end, f"no finished state: {states[-3:]}, runs {seen}"
             time.sleep(0.5)
         assert page.evaluate("window.__noReload") == 1
         assert "running" in states
         # it rose while the page stayed open: at least one count below the final one was seen
         assert len(seen) >= 2 and seen == sorted(seen) and seen[0] < seen[-1], seen
-        assert camp.wait(timeout=60) == 0
+        rc = camp.wait(timeout=60)
         api = json.loads(page.evaluate("fetch('/api/campaign/cmd').then(r => r.text())"))
         assert seen[-1] == api["done"] == sum(r["status"] == "done" for r in api["runs"])
-        assert page.text_content("#verdict").strip() in ("verified", "not verified")
+        verdict = page.text_content("#verdict").strip()
+        assert verdict.replace(" ", "_") == api["verdict"]
+        # the campaign's exit code says the same: 0 verified, 1 not verified (docs/calibrate.md;
+        # a campaign that writes no verdict exits 0 and the page derives it from best.verified)
+        assert rc == (0 if api["derived"] or verdict == "verified" else 1), \
+            (rc, verdict, (tmp_path / "campaign.log").read_text()[-2000:])
         assert page.locator("#runs tr").count() == len(api["runs"]) + 1
         page.wait_for_selector("#report")
         page.wait_for_selector("#figures img")
