@@ -1,83 +1,41 @@
-"""Photos → angles: the measurement behind ``demcal aor image`` (and the demo).
+"""Files → angle records: the keyword entry points of the AoR area.
 
-Keeps the CLI thin: everything a user sees in the JSON is assembled here.
+One photo or replicate photos (:func:`measure_photo`, :func:`measure_photos`: the
+keyword form of :func:`demcal.aor.photos.measure_one`, used by the demo and by a
+campaign's target photos; a photo that cannot be measured raises), a profile table
+(:func:`read_profile_csv`) and a particle file (:func:`read_particles`).
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
-
 from pathlib import Path
 
 import numpy as np
 
-from demcal.aor.fit import Profile, gaussian_aor, height_diameter_aor, line_fit_aor
-from demcal.aor.image import PhotoProfile, photo_profile
+from demcal.aor.image import PhotoProfile
+from demcal.aor.photos import PhotoOptions, measure_one
+from demcal.aor.profile import Profile
+from demcal.aor.records import measure_profile, summarize
 from demcal.errors import InputError
 
 __all__ = ["measure_photo", "measure_photos", "measure_profile", "read_profile_csv",
            "read_particles", "summarize"]
 
 
-def _finite(v: float) -> float | None:
-    return float(v) if v is not None and math.isfinite(v) else None
+def measure_photo(path, **options) -> tuple[dict, PhotoProfile, object]:
+    """Measure one photo: (JSON-ready record, the photo's profile, the fit).
 
-
-def measure_photo(path, *, base_diameter_mm: float | None = None,
-                  mm_per_px: float | None = None, per_flank: bool = False,
-                  threshold: float | None = None, heap: str = "auto",
-                  tilt_deg: float | None = None, correct_tilt: bool = True,
-                  base_row: float | None = None) -> tuple[dict, PhotoProfile, object]:
-    """Measure one photo: (JSON-ready record, the photo's profile, the Gaussian fit)."""
-    pp = photo_profile(path, base_diameter_mm=base_diameter_mm, mm_per_px=mm_per_px,
-                       threshold=threshold, heap=heap, tilt_deg=tilt_deg,
-                       correct_tilt=correct_tilt, base_row=base_row)
-    try:
-        fit, rec = measure_profile(pp.profile, per_flank=per_flank)
-    except InputError as exc:
-        raise InputError(f"{path}: {exc}") from None
-    rec = {
-        "path": str(path),
-        **{k: rec[k] for k in ("angle_deg", "left_deg", "right_deg", "r_squared", "method",
-                               "per_flank")},
-        "tilt_deg": pp.tilt_deg,
-        "mm_per_px": pp.mm_per_px,
-        "threshold": pp.threshold,
-        "heap": "dark" if pp.heap_is_dark else "light",
-        **{k: v for k, v in rec.items() if k not in ("angle_deg", "left_deg", "right_deg",
-                                                     "r_squared", "method", "per_flank")},
-    }
-    return rec, pp, fit
-
-
-def measure_profile(profile: Profile, *, per_flank: bool = False) -> tuple[object, dict]:
-    """All estimators on one profile: (the Gaussian fit, a JSON-ready record)."""
-    fit = gaussian_aor(profile, per_flank=per_flank)
-    hd = height_diameter_aor(profile)
-    try:
-        line = line_fit_aor(profile)
-        line_l, line_r = line.left_deg, line.right_deg
-    except InputError:
-        line_l = line_r = math.nan
-    rec = {
-        "angle_deg": fit.angle_deg,
-        "left_deg": fit.left_deg,
-        "right_deg": fit.right_deg,
-        "r_squared": fit.r_squared,
-        "method": "gaussian",
-        "per_flank": bool(per_flank),
-        "height_mm": profile.height_mm,
-        "base_width_mm": profile.base_width_mm,
-        "height_diameter_deg": hd,
-        "line_left_deg": _finite(line_l),
-        "line_right_deg": _finite(line_r),
-        "fit": {"y0": fit.y0, "A": fit.A, "xc": fit.xc, "w": fit.w,
-                **({"w_left": fit.w_left, "w_right": fit.w_right} if per_flank else {})},
-        "stderr": {k: _finite(v) for k, v in fit.stderr.items()},
-        "n_points": fit.n_points,
-    }
-    return fit, rec
+    ``options`` are the fields of :class:`~demcal.aor.photos.PhotoOptions`
+    (``base_diameter_mm`` or ``mm_per_px``, ``per_flank``, ``threshold``, ``heap``,
+    ``tilt_deg``, ``correct_tilt``, ``base_row``, ``roi``, ``flank``, ...). The record is
+    :func:`~demcal.aor.photos.measure_one`'s; a photo it cannot measure is an
+    :class:`InputError` with its reason.
+    """
+    res = measure_one(path, PhotoOptions(**options))
+    if not res.ok:
+        raise InputError(res.error)
+    return res.record, res.photo, res.fit
 
 
 def read_profile_csv(path) -> Profile:
@@ -141,12 +99,6 @@ def read_particles(path, frame: int = -1) -> tuple[np.ndarray, np.ndarray]:
     if x.ndim != 2 or x.shape[-1] != 3:
         raise InputError(f"{p}: '{xkey}' must be (T, N, 3) or (N, 3), got {x.shape}")
     return x, r
-
-
-def summarize(angles: Sequence[float]) -> tuple[float, float | None]:
-    """Mean and sample standard deviation (ddof = 1; None for a single value)."""
-    a = np.asarray(angles, dtype=float)
-    return float(a.mean()), (float(a.std(ddof=1)) if a.size > 1 else None)
 
 
 def measure_photos(paths: Sequence, **kwargs) -> tuple[dict, list, list]:

@@ -2,7 +2,7 @@
 
 One photo gives one record (a dict, JSON-ready) with the keys of DESIGN §8 —
 ``path``, ``angle_deg``, ``left_deg``, ``right_deg``, ``r_squared``, ``method``,
-``tilt_deg``, ``mm_per_px`` and the others of :func:`demcal.aor.measure.measure_profile`
+``tilt_deg``, ``mm_per_px`` and the others of :func:`demcal.aor.records.measure_profile`
 — and ``flank``, ``roi``, ``segmentation`` and ``warnings``. A photo that cannot be
 measured gives a record with ``error`` and ``angle_deg: null``; the batch goes on.
 The mean and sd are over the photos measured, with their number ``n``.
@@ -14,9 +14,9 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
-from demcal.aor.fit import half_gaussian_aor, height_run_aor, line_fit_flank
-from demcal.aor.image import FLANKS, PhotoDiagnostics, PhotoProfile, photo_profile
-from demcal.aor.measure import _finite, measure_profile, summarize
+from demcal.aor.flanks import FLANKS
+from demcal.aor.image import PhotoDiagnostics, PhotoProfile, photo_profile
+from demcal.aor.records import measure_half_profile, measure_profile, summarize
 from demcal.aor.segment import METHODS
 from demcal.errors import InputError
 
@@ -99,40 +99,6 @@ class PhotoResult:
     @property
     def ok(self) -> bool:
         return self.error is None
-
-
-def measure_half_profile(profile, flank: str) -> tuple[object, dict]:
-    """All one-flank estimators on a half heap's profile: (the half-Gaussian fit, a record).
-
-    The record has the keys of :func:`demcal.aor.measure.measure_profile`; the
-    missing flank's angles are None, ``height_diameter_deg`` is None and
-    ``height_run_deg`` holds ``arctan(H / run)``; ``base_width_mm`` is the run.
-    """
-    fit = half_gaussian_aor(profile, flank)
-    hr = height_run_aor(profile, flank)
-    try:
-        line_deg = line_fit_flank(profile, flank)[0]
-    except InputError:
-        line_deg = math.nan
-    x0, x1 = fit.x_range_mm
-    rec = {
-        "angle_deg": fit.angle_deg,
-        "left_deg": _finite(fit.left_deg),
-        "right_deg": _finite(fit.right_deg),
-        "r_squared": fit.r_squared,
-        "method": "gaussian",
-        "per_flank": False,
-        "height_mm": profile.height_mm,
-        "base_width_mm": float(x1 - x0),
-        "height_diameter_deg": None,
-        "height_run_deg": hr,
-        "line_left_deg": _finite(line_deg) if flank == "left" else None,
-        "line_right_deg": _finite(line_deg) if flank == "right" else None,
-        "fit": {"y0": fit.y0, "H": fit.H, "xc": fit.xc, "w": fit.w, "pinned": "xc"},
-        "stderr": {k: _finite(v) for k, v in fit.stderr.items()},
-        "n_points": fit.n_points,
-    }
-    return fit, rec
 
 
 def fit_warnings(rec: dict) -> list[str]:

@@ -32,6 +32,8 @@ import numpy as np
 from scipy import ndimage
 from skimage import color, filters, morphology
 
+from demcal.aor.heapmask import (MIN_AREA_FRACTION, MIN_SOLIDITY, MIN_WIDTH_FRACTION,
+                                 otsu_threshold)
 from demcal.errors import InputError
 
 __all__ = ["Segmentation", "Plausibility", "METHODS", "segment", "gray_mask",
@@ -84,8 +86,6 @@ def gray_mask(gray: np.ndarray, threshold: float | None = None, heap: str = "aut
 
     ``gray`` is uint8 or float in [0, 1]; ``threshold`` a fraction of full scale.
     """
-    from demcal.aor.image import otsu_threshold
-
     h, w = gray.shape
     full = 255.0 if gray.dtype == np.uint8 else 1.0
     s = _step(gray.shape, 1_000_000)
@@ -228,8 +228,6 @@ def plausibility(mask: np.ndarray) -> Plausibility:
     stands on its base (its widest row is not in its upper 40 %: a post
     may hang below the disc, but a funnel is widest at its top).
     """
-    from demcal.aor.image import MIN_AREA_FRACTION, MIN_SOLIDITY, MIN_WIDTH_FRACTION
-
     h, w = mask.shape
     labels, n = ndimage.label(mask)
     if n == 0:
