@@ -27,7 +27,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from demcal.aor.contour import base_frame_contour, largest_component, robust_line
-from demcal.aor.flanks import FLANKS, HALF_CREST_FRACTION, HALF_WALL_HEIGHT, detect_flank
+from demcal.aor.flanks import (FLANKS, HALF_CREST_FRACTION, HALF_WALL_HEIGHT, detect_bed,
+                               detect_flank)
+from demcal.aor.marks import find_marks, paint_out
 from demcal.aor.heapmask import (MIN_AREA_FRACTION, MIN_SOLIDITY, MIN_WIDTH_FRACTION,
                                  otsu_threshold)
 from demcal.aor.photofile import MAX_PIXELS, full_scale, read_image, to_gray, to_gray_u8
@@ -41,6 +43,13 @@ __all__ = ["PhotoProfile", "PhotoDiagnostics", "read_image", "to_gray", "to_gray
            "MIN_SOLIDITY", "MIN_WIDTH_FRACTION"]
 
 _PREVIEW_MAX = 1400
+#: A measured tilt is refused (the base taken horizontal, with a warning) when it is larger
+#: than this (degrees): a camera roll that large is rarer than a base line found in the
+#: wrong place ...
+MAX_AUTO_TILT_DEG = 8.0
+#: ... or when it differs by more than this (degrees) from the line through the mask's
+#: feet (the median bottom of its first and last tenth), where a heap meets its base.
+TILT_AGREEMENT_DEG = 3.0
 
 
 @dataclass(frozen=True)
@@ -55,7 +64,13 @@ class PhotoProfile:
     decided; ``roi`` the region measured (original pixels, or None for all);
     ``segmentation`` the method whose mask was used and ``segmentation_tried`` the
     verdicts of ``auto``'s trials; ``warnings`` what makes the mask doubtful;
-    ``mask`` a preview-sized copy of the mask, placed by ``mask_extent``.
+    ``mask`` a preview-sized copy of the mask, placed by ``mask_extent``. ``plausible``
+    is False when no segmentation gave a plausible heap mask (the caller then refuses
+    the angle unless forced); ``segmentation_scores`` holds every candidate's heap cues
+    and ``polarity`` the side of the threshold kept. ``marks`` counts the annotation
+    marks painted out (:mod:`demcal.aor.marks`); ``bed_mm`` is the level of a bed that
+    covers the floor (a half heap whose toe is out of view), from which the flank is
+    measured, or None.
     """
 
     path: str
@@ -80,6 +95,11 @@ class PhotoProfile:
     warnings: tuple[str, ...] = ()
     mask: np.ndarray | None = None
     mask_extent: tuple[float, float, float, float] | None = None
+    plausible: bool = True
+    segmentation_scores: tuple = ()
+    polarity: str = ""
+    marks: dict | None = None
+    bed_mm: float | None = None
 
     def mm_to_px(self, x_mm, y_mm) -> tuple[np.ndarray, np.ndarray]:
         """Image coordinates (col, row) of profile points given in mm."""
@@ -138,13 +158,15 @@ def image_profile(gray: np.ndarray, *, base_diameter_mm: float | None = None,
                   source: str = "image", preview: np.ndarray | None = None,
                   rgb: np.ndarray | None = None, roi=None, flank: str = "both",
                   segmentation: str = "gray", background_xy: tuple[float, float] | None = None,
-                  diagnostics: PhotoDiagnostics | None = None) -> PhotoProfile:
+                  diagnostics: PhotoDiagnostics | None = None, marks: bool = True
+                  ) -> PhotoProfile:
     """Profile of the heap in a grey image (uint8, or float in [0, 1]); see :func:`photo_profile`.
 
     ``threshold`` is a fraction of full scale (0-1) here. ``rgb`` is the colour image
     (same size) that the ``background`` segmentation needs. The default
     ``segmentation="gray"`` keeps this function's historic behaviour;
-    :func:`photo_profile` defaults to ``"auto"``.
+    :func:`photo_profile` defaults to ``"auto"``. ``marks=False`` skips the search for
+    annotation marks.
     """
     if (base_diameter_mm is None) == (mm_per_px is None):
         raise InputError("give exactly one scale: --base-diameter-mm or --mm-per-px")
@@ -159,6 +181,8 @@ def image_profile(gray: np.ndarray, *, base_diameter_mm: float | None = None,
     if flank not in FLANKS:
         raise InputError(f"flank must be one of {', '.join(FLANKS)}; got {flank!r}")
     H, W = gray.shape
+    if base_row is not None and not -0.5 <= base_row <= H - 0.5:
+        raise InputError(f"--base-row {base_row:g} is outside the image (rows 0 to {H - 1})")
     diag = diagnostics if diagnostics is not None else PhotoDiagnostics()
     if preview is None:
         preview = gray
@@ -178,6 +202,9 @@ def image_profile(gray: np.ndarray, *, base_diameter_mm: float | None = None,
             raise InputError(f"--background must be finite pixel coordinates, got {background_xy}")
         bg_rc = (by - y0, bx - x0)
     h, w = g.shape
+    found = find_marks(g, c_img) if marks else None
+    if found is not None and found.any:
+        g, c_img = paint_out(found, g, c_img)
     try:
         seg = segment(g, c_img, method=segmentation, threshold=threshold, heap=heap,
                       background_rc=bg_rc)
@@ -216,6 +243,13 @@ def image_profile(gray: np.ndarray, *, base_diameter_mm: float | None = None,
     col = np.flatnonzero(cols_any).astype(float) + cs.start + x0
     top_row = top[cols_any].astype(float) + rs.start + y0 - 0.5   # upper edge of the top pixel
     bot_row = bottom[cols_any].astype(float) + rs.start + y0 + 0.5  # lower edge of the bottom
+    if found is not None and found.boxes:
+        # A label box may hide the surface: its columns' top edges are not the heap's.
+        hidden = np.zeros(col.size, bool)
+        for r0, c0, r1, c1 in found.boxes:
+            hidden |= ((col >= c0 + x0 - 0.5) & (col <= c1 + x0 - 0.5)
+                       & (top_row >= r0 + y0 - 1.0) & (top_row <= r1 + y0))
+        col, top_row, bot_row = col[~hidden], top_row[~hidden], bot_row[~hidden]
     diag.contour_px = (col, top_row)
 
     # Base line: a straight fit through the heap's bottom edge over its central 80 %,
@@ -224,6 +258,7 @@ def image_profile(gray: np.ndarray, *, base_diameter_mm: float | None = None,
     if n < 3:
         raise InputError(f"{source}: profile too short to fit: {n} columns")
     inner = slice(int(0.1 * n), max(int(0.9 * n), int(0.1 * n) + 2))
+    tilt_note = ""
     # Slope: given tilt, none (no correction, or a given horizontal base row), or measured.
     if tilt_deg is not None:
         b = -math.tan(math.radians(tilt_deg))
@@ -231,10 +266,14 @@ def image_profile(gray: np.ndarray, *, base_diameter_mm: float | None = None,
         b = 0.0
     else:
         a, b = robust_line(col[inner], bot_row[inner])
+        refused = _tilt_refusal(col, bot_row, b)
+        if refused:
+            tilt_note = refused
+            b = 0.0
     if base_row is not None:
         # the given row is the base line's height under the heap's centre column
         a = float(base_row) - b * 0.5 * (col[0] + col[-1])
-    elif tilt_deg is not None or not correct_tilt:
+    elif tilt_deg is not None or not correct_tilt or tilt_note:
         a = float(np.median(bot_row[inner] - b * col[inner]))
     # The top-edge points in the base frame: u along the base, v above it (1-px grid).
     ub, vb, e, theta = base_frame_contour(col, top_row, a, b)
@@ -259,12 +298,28 @@ def image_profile(gray: np.ndarray, *, base_diameter_mm: float | None = None,
                                  + f" {side} edge, so its base width is not visible: "
                                  "use --mm-per-px")
     scale = float(mm_per_px) if mm_per_px is not None else float(base_diameter_mm) / width_px
+    bed_px = None
+    if wall is not None:
+        toe = "left" if wall == "right" else "right"
+        bed_px = detect_bed(vb, toe, at_edge[0] if toe == "left" else at_edge[1])
+    if bed_px is not None:
+        # The toe is out of view: the flank is measured from the bed's level, down to
+        # where it meets the bed.
+        ub, vb = _above_bed(ub, vb, bed_px, toe)
     profile = Profile(x_mm=(ub - u_mid) * scale, y_mm=vb * scale)
 
     warns = []
     region = "region of interest" if box else "image"
     if not seg.plausible:
         warns.append(f"no segmentation gave a plausible heap mask ({seg.method}: {seg.reason})")
+    elif seg.reason:
+        warns.append(f"the heap mask has a caveat: {seg.reason}")
+    if tilt_note:
+        warns.append(tilt_note)
+    if bed_px is not None:
+        warns.append(f"a bed covers the floor on the {toe} (level {bed_px * scale:.1f} mm at the "
+                     f"{region}'s {toe} edge; the toe is out of view): the {flank_used} flank is "
+                     "measured from the bed's level")
     if solidity < MIN_SOLIDITY:
         warns.append(f"the mask is not solid (solidity {solidity:.2f}): other objects are "
                      "joined to the heap; set --roi")
@@ -272,7 +327,7 @@ def image_profile(gray: np.ndarray, *, base_diameter_mm: float | None = None,
         warns.append(f"the heap mask touches the top of the {region} (is it cut off, or joined "
                      "to the funnel or stand? set --roi)")
     for side, hit in (("left", at_edge[0]), ("right", at_edge[1])):
-        if hit and side != wall:
+        if hit and side != wall and not (bed_px is not None and side == toe):
             warns.append(f"the heap mask touches the {side} side of the {region}")
     if flank == "both" and detected != "both":
         warns.append(f"this looks like a half heap ({why}): use --flank {detected} or "
@@ -290,7 +345,51 @@ def image_profile(gray: np.ndarray, *, base_diameter_mm: float | None = None,
                         preview_extent=extent, flank=flank_used, flank_reason=flank_reason,
                         detected_flank=detected,
                         roi=box, segmentation=seg.method, segmentation_tried=seg.tried,
-                        warnings=tuple(warns), mask=diag.mask, mask_extent=diag.mask_extent)
+                        warnings=tuple(warns), mask=diag.mask, mask_extent=diag.mask_extent,
+                        plausible=seg.plausible, segmentation_scores=seg.scores,
+                        polarity=seg.polarity,
+                        marks=found.record() if found is not None else None,
+                        bed_mm=None if bed_px is None else float(bed_px * scale))
+
+
+def _tilt_refusal(col: np.ndarray, bot_row: np.ndarray, b: float) -> str:
+    """Why the measured base slope ``b`` (rows per column) is refused, or "" if it is not."""
+    tilt = -math.degrees(math.atan(b))
+    if abs(tilt) > MAX_AUTO_TILT_DEG:
+        return (f"tilt estimate refused: {tilt:+.1f}° is more than {MAX_AUTO_TILT_DEG:g}° (is "
+                "the mask's bottom the base?); the base is taken horizontal: give --tilt-deg "
+                "or --base-row")
+    n = col.size
+    k = max(2, n // 10)
+    if n >= 20:
+        cl, cr = float(np.median(col[:k])), float(np.median(col[-k:]))
+        rl, rr = float(np.median(bot_row[:k])), float(np.median(bot_row[-k:]))
+        feet = -math.degrees(math.atan((rr - rl) / max(cr - cl, 1.0)))
+        if abs(feet - tilt) > TILT_AGREEMENT_DEG:
+            return (f"tilt estimate refused: {tilt:+.1f}° disagrees with the line through the "
+                    f"mask's feet ({feet:+.1f}°) by more than {TILT_AGREEMENT_DEG:g}°; the base "
+                    "is taken horizontal: give --tilt-deg or --base-row")
+    return ""
+
+
+def _above_bed(ub: np.ndarray, vb: np.ndarray, bed_px: float, toe: str
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """The profile above a bed's level, from the wall down to where it meets the bed.
+
+    The heights are taken from the bed (``vb - bed``, clipped at 0); on the toe side the
+    profile ends at the first point, going away from the crest, within 1 % of the crest
+    height of the bed.
+    """
+    v = np.clip(vb - bed_px, 0.0, None)
+    k = int(np.argmax(v))
+    low = v <= 0.01 * float(v[k])
+    if toe == "left":
+        idx = np.flatnonzero(low[:k])
+        start = int(idx[-1]) if idx.size else 0
+        return ub[start:], v[start:]
+    idx = np.flatnonzero(low[k:])
+    stop = k + int(idx[0]) + 1 if idx.size else v.size
+    return ub[:stop], v[:stop]
 
 
 def photo_profile(path, *, base_diameter_mm: float | None = None,

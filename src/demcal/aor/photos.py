@@ -36,6 +36,8 @@ class PhotoOptions:
     Scale (exactly one): ``base_diameter_mm`` (visible base width, mm; for a half heap
     the run from wall to toe) or ``mm_per_px``. ``roi`` is ``(x0, y0, x1, y1)`` in
     original pixels (x1, y1 exclusive); ``background_xy`` an (x, y) pixel of background.
+    ``force`` measures a photo whose mask no segmentation found plausible (it is
+    otherwise a failure: no angle), keeping the warning.
     The rest as in :func:`demcal.aor.image.photo_profile`.
     """
 
@@ -51,6 +53,7 @@ class PhotoOptions:
     flank: str = "both"
     segmentation: str = "auto"
     background_xy: tuple[float, float] | None = None
+    force: bool = False
 
     def __post_init__(self) -> None:
         if self.base_diameter_mm is not None and self.mm_per_px is not None:
@@ -120,7 +123,21 @@ def fit_warnings(rec: dict) -> list[str]:
 def _segmentation_record(pp: PhotoProfile | None, diag: PhotoDiagnostics) -> dict | None:
     if pp is None:
         return None if diag.segmentation is None else {"method": diag.segmentation}
-    return {"method": pp.segmentation, "tried": list(pp.segmentation_tried)}
+    return {"method": pp.segmentation, "tried": list(pp.segmentation_tried),
+            "heap": pp.polarity, "plausible": pp.plausible,
+            "scores": list(pp.segmentation_scores)}
+
+
+def _implausible(path, pp: PhotoProfile) -> InputError:
+    """The refusal of a photo whose mask no segmentation found plausible."""
+    why = "; ".join(f"{t['method']}: {t['reason']}" for t in pp.segmentation_tried
+                    if not t["plausible"])
+    if not why:
+        why = next((w for w in pp.warnings if w.startswith("no segmentation")), "")
+        why = why[why.find("(") + 1:-1] if "(" in why else why
+    return InputError(f"{path}: no segmentation gave a plausible heap mask ({why}): no angle is "
+                      "reported (set --roi, --heap or --segmentation; --force measures it "
+                      "anyway)")
 
 
 def measure_one(path, opts: PhotoOptions) -> PhotoResult:
@@ -149,6 +166,9 @@ def measure_one(path, opts: PhotoOptions) -> PhotoResult:
                 w0 = pp.warnings[0]
                 hint = f" (the mask is doubtful: {w0}" + (")" if "--roi" in w0 else "; set --roi)")
             raise InputError(f"{path}: {exc}{hint}") from None
+        if not pp.plausible and not opts.force:
+            # the fit passed, but on a mask that is not a plausible heap: no angle
+            raise _implausible(path, pp)
     except InputError as exc:
         rec = {"path": str(path), "error": str(exc), "angle_deg": None, "left_deg": None,
                "right_deg": None, "r_squared": None, "method": "gaussian",
@@ -170,7 +190,11 @@ def measure_one(path, opts: PhotoOptions) -> PhotoResult:
         "flank_reason": pp.flank_reason,
         "roi": list(pp.roi) if pp.roi else None,
         "segmentation": _segmentation_record(pp, diag),
-        "warnings": [*pp.warnings, *fit_warnings(m)],
+        "marks": pp.marks,
+        "bed_mm": pp.bed_mm,
+        "warnings": [*pp.warnings, *(["measured with --force although the mask is not "
+                                      "plausible"] if not pp.plausible else []),
+                     *fit_warnings(m)],
     }
     return PhotoResult(str(path), rec, pp, fit, None, diag)
 

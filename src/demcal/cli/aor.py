@@ -75,6 +75,9 @@ def image(
     background: Optional[str] = typer.Option(
         None, "--background", help="X,Y: a pixel of the photo that shows background (implies "
                                    "--segmentation background)."),
+    force: bool = typer.Option(
+        False, "--force", help="Measure a photo even when no segmentation gave a plausible heap "
+                               "mask (otherwise it fails with no angle); the warning stays."),
 ) -> None:
     """Measure the angle of repose of heaps in photos (Gaussian inflection method).
 
@@ -87,7 +90,7 @@ def image(
         base_diameter_mm=base_diameter_mm, mm_per_px=mm_per_px, per_flank=per_flank,
         threshold=threshold, heap=heap, tilt_deg=tilt_deg, correct_tilt=not no_tilt,
         base_row=base_row, roi=_ints(roi, 4, "--roi"), flank=flank, segmentation=segmentation,
-        background_xy=_ints(background, 2, "--background", float))
+        background_xy=_ints(background, 2, "--background", float), force=force)
     per_photo_plots = plot is not None and plot.is_dir()
     if plot is not None and not per_photo_plots and not plot.parent.exists():
         raise InputError(f"{plot.parent}: no such directory for --plot")
@@ -157,6 +160,10 @@ def _print_table(result: dict, per_flank: bool) -> None:
                       r["flank"], r["segmentation"]["method"])
         if r["flank"] != "both" and r.get("flank_reason", "").startswith("half heap"):
             notes.append(f"{name}: {r['flank_reason']}")
+        mk = r.get("marks") or {}
+        if mk.get("lines") or mk.get("dots") or mk.get("boxes"):
+            notes.append(f"{name}: annotation marks painted out before segmentation: "
+                         f"{mk['lines']} lines, {mk['dots']} dots, {mk['boxes']} label boxes")
         notes.extend(f"warning: {name}: {w}" for w in r["warnings"])
     console = Console(width=None if sys.stdout.isatty() else 120)
     console.print(table)
