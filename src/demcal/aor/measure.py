@@ -9,11 +9,11 @@ campaign's target photos; a photo that cannot be measured raises), a profile tab
 from __future__ import annotations
 
 from collections.abc import Sequence
-from pathlib import Path
 
 import numpy as np
 
 from demcal.aor.image import PhotoProfile
+from demcal.aor.photofile import check_regular_file
 from demcal.aor.photos import PhotoOptions, measure_one
 from demcal.aor.profile import Profile
 from demcal.aor.records import measure_profile, summarize
@@ -40,9 +40,7 @@ def measure_photo(path, **options) -> tuple[dict, PhotoProfile, object]:
 
 def read_profile_csv(path) -> Profile:
     """A profile from a CSV/whitespace table of two columns, x and y in mm (header optional)."""
-    p = Path(path)
-    if not p.is_file():
-        raise InputError(f"{p}: no such file")
+    p = check_regular_file(path, "a profile table")
     try:
         text = p.read_text()
     except (OSError, UnicodeDecodeError) as exc:
@@ -78,9 +76,7 @@ def read_particles(path, frame: int = -1) -> tuple[np.ndarray, np.ndarray]:
     Reads ``x`` (T, N, 3) at ``frame`` (default the last) or ``x``/``position`` (N, 3),
     and ``radius`` (N,).
     """
-    p = Path(path)
-    if not p.is_file():
-        raise InputError(f"{p}: no such file")
+    p = check_regular_file(path, "a .npz file")
     try:
         data = np.load(p, allow_pickle=False)
     except Exception:

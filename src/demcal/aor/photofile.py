@@ -5,6 +5,8 @@ the grey level (Rec. 601 luma).
 
 from __future__ import annotations
 
+import os
+import stat
 import warnings
 from pathlib import Path
 
@@ -12,7 +14,8 @@ import numpy as np
 
 from demcal.errors import InputError
 
-__all__ = ["MAX_PIXELS", "read_image", "full_scale", "to_gray", "to_gray_u8"]
+__all__ = ["MAX_PIXELS", "read_image", "check_regular_file", "full_scale", "to_gray",
+           "to_gray_u8"]
 
 #: Largest photo accepted (pixels); checked from the file's header before decoding.
 MAX_PIXELS = 150_000_000
@@ -62,20 +65,40 @@ def _pil_array(p: Path) -> np.ndarray:
         return np.asarray(im)
 
 
+def check_regular_file(path, what: str = "a file") -> Path:
+    """``path`` as a Path if it names a regular file; else a one-line :class:`InputError`.
+
+    A directory, a missing file and a FIFO, device or socket (reading one would block or
+    never end) are refused from ``stat``, without opening them.
+    """
+    p = Path(path)
+    try:
+        mode = os.stat(p).st_mode
+    except FileNotFoundError:
+        raise InputError(f"{p}: no such file") from None
+    except OSError as exc:
+        raise InputError(f"{p}: cannot read ({exc.strerror})") from None
+    if stat.S_ISDIR(mode):
+        raise InputError(f"{p}: is a directory, not {what}")
+    if not stat.S_ISREG(mode):
+        kind = ("a FIFO (named pipe)" if stat.S_ISFIFO(mode) else "a socket"
+                if stat.S_ISSOCK(mode) else "a device" if stat.S_ISCHR(mode) or
+                stat.S_ISBLK(mode) else "not a regular file")
+        raise InputError(f"{p}: is {kind}, not {what}: give a regular file")
+    return p
+
+
 def read_image(path) -> np.ndarray:
     """Read a PNG/JPEG/TIFF (or any format imageio reads) as an array; one-line errors.
 
-    A directory, an unreadable file, a non-image and an image larger than
-    :data:`MAX_PIXELS` (read from its header, before decoding: no decompression
-    bombs) are :class:`InputError`. CMYK JPEGs are converted to RGB.
+    A directory, a FIFO, device or socket, an unreadable file, a non-image, a fully
+    transparent image and an image larger than :data:`MAX_PIXELS` (read from its header,
+    before decoding: no decompression bombs) are :class:`InputError`. CMYK JPEGs are
+    converted to RGB; an alpha channel is composited over white.
     """
     import imageio.v3 as iio
 
-    p = Path(path)
-    if p.is_dir():
-        raise InputError(f"{p}: is a directory, not an image")
-    if not p.exists():
-        raise InputError(f"{p}: no such file")
+    p = check_regular_file(path, "an image")
     try:
         with open(p, "rb"):
             pass
@@ -105,7 +128,23 @@ def read_image(path) -> np.ndarray:
         img = np.moveaxis(img, 0, -1)
     if img.ndim not in (2, 3) or min(img.shape[:2]) < 8:
         raise InputError(f"{p}: not a usable image (shape {img.shape})")
+    if img.ndim == 3 and img.shape[2] in (2, 4):
+        img = _flatten_alpha(img, p)
     return img
+
+
+def _flatten_alpha(img: np.ndarray, p: Path) -> np.ndarray:
+    """An image with alpha, composited over white (what a viewer shows); a fully
+    transparent one is an :class:`InputError` (it shows nothing to measure)."""
+    alpha = img[..., -1]
+    if not np.any(alpha):
+        raise InputError(f"{p}: the image is fully transparent: nothing to measure")
+    scale = full_scale(img)
+    if np.all(alpha >= scale):
+        return np.ascontiguousarray(img[..., :-1])           # opaque: alpha dropped
+    a = alpha.astype(np.float32)[..., None] / np.float32(scale)
+    out = img[..., :-1].astype(np.float32) * a + np.float32(scale) * (1.0 - a)
+    return (out + 0.5).astype(img.dtype) if np.issubdtype(img.dtype, np.integer) else out
 
 
 def full_scale(img: np.ndarray) -> float:

@@ -24,6 +24,11 @@ from scipy.spatial import cKDTree
 
 from demcal.aor.fit import Profile
 from demcal.errors import InputError
+from demcal.resources import check_count, check_memory
+
+#: Most sphere-column evaluations one side view may take (the sphere count times the
+#: columns a sphere spans): about a minute at the machine's pace.
+MAX_RASTER_WORK = 5e8
 
 __all__ = ["heap_profile", "heap_particles", "silhouette_image", "upper_envelope",
            "plot_profile_fit"]
@@ -99,6 +104,23 @@ def upper_envelope(u_mm: np.ndarray, h_mm: np.ndarray, r_mm: np.ndarray, pixel_m
     return top
 
 
+def _check_raster(half_cols: float, sphere_px: float, n_spheres: int, n_views: int,
+                  what: str, rows: bool = False) -> None:
+    """Refuse a raster whose size or work is out of reach, before allocating it.
+
+    ``half_cols`` columns each side of the centre, spheres ``sphere_px`` pixels across,
+    ``n_views`` azimuths. The columns take 8 bytes per view (and two more rows of work
+    arrays); the work is the sphere count times the columns (``rows``: and the rows) a
+    sphere spans, checked against :data:`MAX_RASTER_WORK`.
+    """
+    n_cols = 2.0 * half_cols + 3.0
+    check_memory(8.0 * n_cols * (n_views + 3), what, hint="use a larger pixel")
+    span = sphere_px + 2.0
+    work = float(n_spheres) * span * (span if rows else 1.0) * n_views
+    check_count(work, MAX_RASTER_WORK, f"{what}: sphere-pixel evaluations",
+                hint="use a larger pixel")
+
+
 def _project(c_mm: np.ndarray, centre_xy: np.ndarray, azimuth_deg: float) -> np.ndarray:
     """Horizontal coordinate (mm) of each centre in the side view at this azimuth."""
     a = math.radians(azimuth_deg)
@@ -133,6 +155,8 @@ def heap_profile(centers: np.ndarray, radii: np.ndarray, pixel_mm: float = 0.5,
     az = [float(a) for a in azimuths_deg]
     if not az:
         raise InputError("azimuths_deg is empty: give at least one viewing direction")
+    if not all(math.isfinite(a) for a in az):
+        raise InputError(f"azimuths must be finite numbers (degrees), got {az}")
     c, r = _check_particles(centers, radii)
     if max_z is not None:
         low = c[:, 2] <= max_z
@@ -144,6 +168,8 @@ def heap_profile(centers: np.ndarray, radii: np.ndarray, pixel_mm: float = 0.5,
     h_mm = c_mm[:, 2] - base_z * 1e3
     centre_xy = c_mm[:, :2].mean(axis=0)
     reach = float(np.max(np.hypot(c_mm[:, 0] - centre_xy[0], c_mm[:, 1] - centre_xy[1]) + r_mm))
+    _check_raster(reach / pixel_mm, 2.0 * float(r_mm.max()) / pixel_mm, r_mm.size, len(az),
+                  f"a side view at {pixel_mm:g} mm per column")
     j_min = -int(math.ceil(reach / pixel_mm)) - 1
     n_cols = 2 * (-j_min) + 1
     tops = np.empty((len(az), n_cols))
@@ -185,8 +211,13 @@ def silhouette_image(centers: np.ndarray, radii: np.ndarray, *, mm_per_px: float
     u = _project(c_mm, centre_xy, azimuth_deg) / mm_per_px
     h = (c_mm[:, 2] - base_z * 1e3) / mm_per_px
     rp = r_mm / mm_per_px
-    col0 = int(math.ceil(np.max(np.abs(u) + rp))) + margin_px
-    row0 = int(math.ceil(np.max(h + rp))) + margin_px
+    half_w, tall = float(np.max(np.abs(u) + rp)), float(np.max(h + rp))
+    check_memory((tall + 2 * margin_px + 1) * (2 * half_w + 2 * margin_px + 1),
+                 f"a silhouette at {mm_per_px:g} mm per pixel", hint="use a larger pixel")
+    _check_raster(half_w, 2 * float(rp.max()), rp.size, 1,
+                  f"a silhouette at {mm_per_px:g} mm per pixel", rows=True)
+    col0 = int(math.ceil(half_w)) + margin_px
+    row0 = int(math.ceil(tall)) + margin_px
     shape = (row0 + margin_px + 1, 2 * col0 + 1)
     img = np.zeros(shape, dtype=bool)
     k = int(math.ceil(2 * rp.max())) + 2
