@@ -134,6 +134,8 @@ def test_bed_covering_the_floor(measured):
         assert any("bed covers the floor" in w and "measured from the bed" in w
                    for w in rec["warnings"])
         assert not any("touches the left side" in w for w in rec["warnings"])
+        # the ROI's bottom is the tank's floor: the tilt cannot be measured on the heap
+        assert any("bottom edge" in w and "--tilt-deg" in w for w in rec["warnings"])
         # the bed's level, above the ROI's bottom edge (0.6 mm above the tank's floor)
         assert rec["bed_mm"] == pytest.approx(info["params"]["bed_mm"] - 0.6, abs=1.0)
     assert "crest meets the region's right edge" in auto["flank_reason"]

@@ -316,6 +316,12 @@ def image_profile(gray: np.ndarray, *, base_diameter_mm: float | None = None,
         warns.append(f"the heap mask has a caveat: {seg.reason}")
     if tilt_note:
         warns.append(tilt_note)
+    on_edge = bot_row[inner] >= y0 + h - 0.5
+    if (tilt_deg is None and correct_tilt and base_row is None and not tilt_note
+            and on_edge.size and float(np.mean(on_edge)) > 0.5):
+        warns.append(f"the heap's bottom is the {region}'s bottom edge: the base line and the "
+                     "tilt are the region's, not measured on the heap (give --tilt-deg if the "
+                     "camera is rolled)")
     if bed_px is not None:
         warns.append(f"a bed covers the floor on the {toe} (level {bed_px * scale:.1f} mm at the "
                      f"{region}'s {toe} edge; the toe is out of view): the {flank_used} flank is "

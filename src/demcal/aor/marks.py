@@ -8,8 +8,8 @@ touches. Found on the region of interest:
 
 - **thin dark strokes**: near-black pixels (grey < :data:`STROKE_MAX_GRAY`) that a grey
   closing of :data:`STROKE_WIDTH_PX` px removes (black top-hat > :data:`STROKE_CONTRAST`),
-  in pieces at least :data:`STROKE_MIN_LENGTH_PX` long and on average less than half that
-  width wide: lines. A heap's own body is wider and stays (but the last few pixels of a
+  in pieces at least :data:`STROKE_MIN_LENGTH_PX` long (along their skeleton) and on
+  average less than half that width wide: lines. A heap's own body is wider and stays (but the last few pixels of a
   near-black heap's toe can be taken for a stroke).
 - **saturated dots and strokes**: pixels of high chroma (max − min of R, G, B ≥
   :data:`DOT_MIN_CHROMA`) in regions smaller than :data:`DOT_MAX_FRACTION` of the region.
@@ -109,25 +109,55 @@ def _boxes(g8: np.ndarray) -> list[tuple[int, int, int, int]]:
     return out
 
 
+def _straight_pieces(pts: np.ndarray) -> list[np.ndarray]:
+    """The straight pieces of a stroke's pixels (row, col): the stroke itself when it is
+    straight (rms distance from its axis at most 1.5 px), else the lines a Hough transform
+    finds in it (crossing tangents), each as the pixels within 1.5 px of it."""
+    mid = pts.mean(axis=0)
+    _, _, vt = np.linalg.svd(pts - mid, full_matrices=False)
+    if float(np.sqrt(np.mean(((pts - mid) @ vt[1]) ** 2))) <= 1.5:
+        return [pts]
+    from skimage.transform import hough_line, hough_line_peaks
+
+    r0, c0 = pts.min(axis=0).astype(int)
+    img = np.zeros(tuple(pts.max(axis=0).astype(int) - (r0, c0) + 1), bool)
+    img[pts[:, 0].astype(int) - r0, pts[:, 1].astype(int) - c0] = True
+    acc, angles, dists = hough_line(img, theta=np.linspace(-np.pi / 2, np.pi / 2, 360,
+                                                           endpoint=False))
+    out = []
+    for _, ang, dist in zip(*hough_line_peaks(acc, angles, dists, num_peaks=4,
+                                              threshold=2 * STROKE_MIN_LENGTH_PX)):
+        # hough_line's line: x cos(a) + y sin(a) = dist, x = column, y = row
+        off = (pts[:, 1] - c0) * np.cos(ang) + (pts[:, 0] - r0) * np.sin(ang) - dist
+        sel = pts[np.abs(off) <= 1.5]
+        if sel.shape[0] >= 2 * STROKE_MIN_LENGTH_PX:
+            out.append(sel)
+    return out
+
+
 def _extend_line(stroke: np.ndarray, g8: np.ndarray, lab: np.ndarray, i: int, sl) -> None:
-    """Follow a straight stroke beyond its ends while its centre line stays near-black.
+    """Follow a stroke's straight pieces beyond their ends while the centre line stays
+    near-black.
 
     Where a line runs close to the heap (a tangent near its point of contact) the closing
-    cannot tell line from heap, so the stroke found stops short: a straight piece (rms
-    distance from its own axis at most 1.5 px) is continued along its axis, one pixel at a
-    time, while the darkest pixel across it is near-black, and that band is marked too.
+    cannot tell line from heap, so the stroke found stops short: each straight piece
+    (:func:`_straight_pieces`) is continued along its axis, one pixel at a time, while the
+    darkest pixel across it is near-black, and that band is marked too.
     """
     rr, cc = np.nonzero(lab[sl] == i)
     if rr.size < 2 * STROKE_MIN_LENGTH_PX:
         return
     pts = np.c_[rr + sl[0].start, cc + sl[1].start].astype(float)
+    for piece in _straight_pieces(pts):
+        _extend_piece(stroke, g8, piece)
+
+
+def _extend_piece(stroke: np.ndarray, g8: np.ndarray, pts: np.ndarray) -> None:
     mid = pts.mean(axis=0)
-    _, sv, vt = np.linalg.svd(pts - mid, full_matrices=False)
+    _, _, vt = np.linalg.svd(pts - mid, full_matrices=False)
     d, nrm = vt[0], vt[1]
     along = (pts - mid) @ d
     across = (pts - mid) @ nrm
-    if float(np.sqrt(np.mean(across ** 2))) > 1.5:
-        return                                         # curved: text, an outline, not a line
     half = max(1.0, float(np.abs(across).max()))
     h, w = g8.shape
     dark = STROKE_MAX_GRAY * 255
@@ -172,16 +202,18 @@ def find_marks(gray: np.ndarray, rgb: np.ndarray | None = None) -> Marks:
     if n_strokes:
         # A stroke is long and thin: at least STROKE_MIN_LENGTH_PX long and on average
         # narrower than STROKE_WIDTH_PX (a small dark heap of a few pixels is not a stroke).
-        sizes = np.bincount(lab.ravel())
-        keep = np.zeros(n_strokes + 1, bool)
-        for i, sl in enumerate(ndimage.find_objects(lab), start=1):
-            length = max(sl[0].stop - sl[0].start, sl[1].stop - sl[1].start) * step
-            keep[i] = (length >= STROKE_MIN_LENGTH_PX
-                       and sizes[i] * step * step / length < 0.5 * STROKE_WIDTH_PX)
+        from skimage.morphology import skeletonize
+
+        sizes = np.bincount(lab.ravel(), minlength=n_strokes + 1)
+        # length along the stroke: its skeleton's pixels (an X of two lines is two lines long)
+        length = np.bincount(lab[skeletonize(stroke)], minlength=n_strokes + 1) * step
+        keep = (length >= STROKE_MIN_LENGTH_PX) & (
+            sizes * step * step < 0.5 * STROKE_WIDTH_PX * np.maximum(length, 1))
         stroke = keep[lab]
         n_strokes = int(keep.sum())
+        boxes_of = ndimage.find_objects(lab)
         for i in np.flatnonzero(keep):
-            _extend_line(stroke, g8, lab, int(i), ndimage.find_objects(lab)[i - 1])
+            _extend_line(stroke, g8, lab, int(i), boxes_of[i - 1])
     dots = np.zeros_like(stroke)
     n_dots = 0
     if rgb is not None and rgb.ndim == 3 and rgb.shape[2] >= 3:
