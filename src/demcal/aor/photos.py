@@ -2,7 +2,7 @@
 
 One photo gives one record (a dict, JSON-ready) with the keys of DESIGN §8 —
 ``path``, ``angle_deg``, ``left_deg``, ``right_deg``, ``r_squared``, ``method``,
-``tilt_deg``, ``mm_per_px`` and the others of :func:`demcal.aor.measure.measure_profile`
+``tilt_deg``, ``mm_per_px`` and the others of :func:`demcal.aor.records.measure_profile`
 — and ``flank``, ``roi``, ``segmentation`` and ``warnings``. A photo that cannot be
 measured gives a record with ``error`` and ``angle_deg: null``; the batch goes on.
 The mean and sd are over the photos measured, with their number ``n``.
@@ -14,9 +14,9 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
-from demcal.aor.fit import half_gaussian_aor, height_run_aor, line_fit_flank
-from demcal.aor.image import FLANKS, PhotoDiagnostics, PhotoProfile, photo_profile
-from demcal.aor.measure import _finite, measure_profile, summarize
+from demcal.aor.flanks import FLANKS
+from demcal.aor.image import PhotoDiagnostics, PhotoProfile, photo_profile
+from demcal.aor.records import measure_half_profile, measure_profile, summarize
 from demcal.aor.segment import METHODS
 from demcal.errors import InputError
 
@@ -36,6 +36,8 @@ class PhotoOptions:
     Scale (exactly one): ``base_diameter_mm`` (visible base width, mm; for a half heap
     the run from wall to toe) or ``mm_per_px``. ``roi`` is ``(x0, y0, x1, y1)`` in
     original pixels (x1, y1 exclusive); ``background_xy`` an (x, y) pixel of background.
+    ``force`` measures a photo whose mask no segmentation found plausible (it is
+    otherwise a failure: no angle), keeping the warning.
     The rest as in :func:`demcal.aor.image.photo_profile`.
     """
 
@@ -51,6 +53,7 @@ class PhotoOptions:
     flank: str = "both"
     segmentation: str = "auto"
     background_xy: tuple[float, float] | None = None
+    force: bool = False
 
     def __post_init__(self) -> None:
         if self.base_diameter_mm is not None and self.mm_per_px is not None:
@@ -101,40 +104,6 @@ class PhotoResult:
         return self.error is None
 
 
-def measure_half_profile(profile, flank: str) -> tuple[object, dict]:
-    """All one-flank estimators on a half heap's profile: (the half-Gaussian fit, a record).
-
-    The record has the keys of :func:`demcal.aor.measure.measure_profile`; the
-    missing flank's angles are None, ``height_diameter_deg`` is None and
-    ``height_run_deg`` holds ``arctan(H / run)``; ``base_width_mm`` is the run.
-    """
-    fit = half_gaussian_aor(profile, flank)
-    hr = height_run_aor(profile, flank)
-    try:
-        line_deg = line_fit_flank(profile, flank)[0]
-    except InputError:
-        line_deg = math.nan
-    x0, x1 = fit.x_range_mm
-    rec = {
-        "angle_deg": fit.angle_deg,
-        "left_deg": _finite(fit.left_deg),
-        "right_deg": _finite(fit.right_deg),
-        "r_squared": fit.r_squared,
-        "method": "gaussian",
-        "per_flank": False,
-        "height_mm": profile.height_mm,
-        "base_width_mm": float(x1 - x0),
-        "height_diameter_deg": None,
-        "height_run_deg": hr,
-        "line_left_deg": _finite(line_deg) if flank == "left" else None,
-        "line_right_deg": _finite(line_deg) if flank == "right" else None,
-        "fit": {"y0": fit.y0, "H": fit.H, "xc": fit.xc, "w": fit.w, "pinned": "xc"},
-        "stderr": {k: _finite(v) for k, v in fit.stderr.items()},
-        "n_points": fit.n_points,
-    }
-    return fit, rec
-
-
 def fit_warnings(rec: dict) -> list[str]:
     """Warnings from a measured record: an angle outside 10-70°, R² below 0.95."""
     out = []
@@ -154,7 +123,21 @@ def fit_warnings(rec: dict) -> list[str]:
 def _segmentation_record(pp: PhotoProfile | None, diag: PhotoDiagnostics) -> dict | None:
     if pp is None:
         return None if diag.segmentation is None else {"method": diag.segmentation}
-    return {"method": pp.segmentation, "tried": list(pp.segmentation_tried)}
+    return {"method": pp.segmentation, "tried": list(pp.segmentation_tried),
+            "heap": pp.polarity, "plausible": pp.plausible,
+            "scores": list(pp.segmentation_scores)}
+
+
+def _implausible(path, pp: PhotoProfile) -> InputError:
+    """The refusal of a photo whose mask no segmentation found plausible."""
+    why = "; ".join(f"{t['method']}: {t['reason']}" for t in pp.segmentation_tried
+                    if not t["plausible"])
+    if not why:
+        why = next((w for w in pp.warnings if w.startswith("no segmentation")), "")
+        why = why[why.find("(") + 1:-1] if "(" in why else why
+    return InputError(f"{path}: no segmentation gave a plausible heap mask ({why}): no angle is "
+                      "reported (set --roi, --heap or --segmentation; --force measures it "
+                      "anyway)")
 
 
 def measure_one(path, opts: PhotoOptions) -> PhotoResult:
@@ -183,6 +166,9 @@ def measure_one(path, opts: PhotoOptions) -> PhotoResult:
                 w0 = pp.warnings[0]
                 hint = f" (the mask is doubtful: {w0}" + (")" if "--roi" in w0 else "; set --roi)")
             raise InputError(f"{path}: {exc}{hint}") from None
+        if not pp.plausible and not opts.force:
+            # the fit passed, but on a mask that is not a plausible heap: no angle
+            raise _implausible(path, pp)
     except InputError as exc:
         rec = {"path": str(path), "error": str(exc), "angle_deg": None, "left_deg": None,
                "right_deg": None, "r_squared": None, "method": "gaussian",
@@ -204,7 +190,11 @@ def measure_one(path, opts: PhotoOptions) -> PhotoResult:
         "flank_reason": pp.flank_reason,
         "roi": list(pp.roi) if pp.roi else None,
         "segmentation": _segmentation_record(pp, diag),
-        "warnings": [*pp.warnings, *fit_warnings(m)],
+        "marks": pp.marks,
+        "bed_mm": pp.bed_mm,
+        "warnings": [*pp.warnings, *(["measured with --force although the mask is not "
+                                      "plausible"] if not pp.plausible else []),
+                     *fit_warnings(m)],
     }
     return PhotoResult(str(path), rec, pp, fit, None, diag)
 
