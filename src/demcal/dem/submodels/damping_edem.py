@@ -8,7 +8,7 @@ import numba
 
 from demcal.dem.contact import damping_coefficient
 from demcal.dem.materials import damping_beta
-from demcal.dem.slots import Param, SubModel
+from demcal.dem.submodels.base import Param, SubModel
 
 MODEL = SubModel("damping", "edem", __name__,
                  params=(Param("restitution", column="damping_beta", convert=damping_beta,

@@ -6,7 +6,7 @@ LAMMPS's ``tangential mindlin NULL 1.0`` gives.
 
 import numba
 
-from demcal.dem.slots import Param, SubModel
+from demcal.dem.submodels.base import Param, SubModel
 
 MODEL = SubModel("damping", "viscoelastic", __name__,
                  params=(Param("eta_n0", doc="LAMMPS η_n0, 1/(m·s)"),),

@@ -5,7 +5,7 @@ F_ne is the elastic (undamped) normal force and F_pulloff = 3πγR* (Marshall 20
 
 import numba
 
-from demcal.dem.slots import SubModel
+from demcal.dem.submodels.base import SubModel
 
 MODEL = SubModel("friction_limit", "marshall", __name__, doc="LAMMPS: μ |F_ne + 2F_pulloff|")
 

@@ -5,7 +5,7 @@ JKR force, so that cohesion raises friction)."""
 
 import numba
 
-from demcal.dem.slots import SubModel
+from demcal.dem.submodels.base import SubModel
 
 MODEL = SubModel("friction_limit", "repulsive", __name__, doc="EDEM: μ F_rep")
 

@@ -7,7 +7,7 @@ import math
 
 import numba
 
-from demcal.dem.slots import SubModel
+from demcal.dem.submodels.base import SubModel
 
 MODEL = SubModel("normal", "hertz", __name__, doc="Hertz, no cohesion")
 

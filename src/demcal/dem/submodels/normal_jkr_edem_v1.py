@@ -10,7 +10,7 @@ friction-limit slot.
 import numba
 
 from demcal.dem.contact import jkr_contact, jkr_cutoff_scaled, jkr_length
-from demcal.dem.slots import Param, SubModel
+from demcal.dem.submodels.base import Param, SubModel
 
 MODEL = SubModel("normal", "jkr_edem_v1", __name__,
                  params=(Param("surface_energy", doc="JKR surface energy γ, J/m²"),),

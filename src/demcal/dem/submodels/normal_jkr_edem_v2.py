@@ -10,7 +10,7 @@ V1), where it breaks. One history float per contact records that the surfaces to
 import numba
 
 from demcal.dem.contact import jkr_contact
-from demcal.dem.slots import Param, SubModel
+from demcal.dem.submodels.base import Param, SubModel
 from demcal.dem.submodels.normal_jkr_edem_v1 import prepare, reach  # noqa: F401 (same δ_c)
 
 MODEL = SubModel("normal", "jkr_edem_v2", __name__,

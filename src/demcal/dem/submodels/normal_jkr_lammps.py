@@ -12,8 +12,8 @@ import math
 import numba
 
 from demcal.dem.contact import jkr_contact
+from demcal.dem.submodels.base import Param, SubModel
 from demcal.dem.submodels.normal_jkr_edem_v1 import prepare  # noqa: F401 (the JKR length L)
-from demcal.dem.slots import Param, SubModel
 
 MODEL = SubModel("normal", "jkr_lammps", __name__,
                  params=(Param("surface_energy", doc="JKR surface energy γ, J/m²"),),

@@ -2,14 +2,15 @@
 
 To add one: write its module (see ``docs/engine.md``, "Adding a contact sub-model"),
 add its line here, then run ``python -m demcal.dem.slots`` to rewrite the dispatch.
+The declarations (``SubModel``, ``Registry``) are in :mod:`demcal.dem.submodels.base`.
 """
 
-from demcal.dem.slots import Registry
 from demcal.dem.submodels import (
     damping_edem, damping_viscoelastic, friction_marshall, friction_repulsive, normal_hertz,
     normal_jkr_edem_v1, normal_jkr_edem_v2, normal_jkr_lammps, rolling_a, rolling_c,
     rolling_sds, tangential_mindlin, tangential_mindlin_lammps,
 )
+from demcal.dem.submodels.base import Registry
 
 REGISTRY = Registry((
     normal_jkr_edem_v1.MODEL,

@@ -7,7 +7,7 @@ kernel returns its magnitude per unit radius, μ_r F_crit, which the gather appl
 
 import numba
 
-from demcal.dem.slots import Param, SubModel
+from demcal.dem.submodels.base import Param, SubModel
 
 MODEL = SubModel("rolling", "A", __name__,
                  params=(Param("rolling_friction", doc="rolling friction μ_r"),),

@@ -10,7 +10,7 @@ import math
 import numba
 
 from demcal.dem.contact import rolling_type_c
-from demcal.dem.slots import Param, SubModel
+from demcal.dem.submodels.base import Param, SubModel
 
 MODEL = SubModel("rolling", "C", __name__,
                  params=(Param("rolling_friction", doc="rolling friction μ_r"),

@@ -12,7 +12,7 @@ is R* n_L × F_r (j gets its negative). ψ does not change sign when i and j swa
 import numba
 
 from demcal.dem.contact import spring_dashpot_slider
-from demcal.dem.slots import Param, SubModel
+from demcal.dem.submodels.base import Param, SubModel
 
 MODEL = SubModel("rolling", "sds", __name__,
                  params=(Param("rolling_stiffness", doc="k_roll, N/m"),

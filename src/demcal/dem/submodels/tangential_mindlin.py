@@ -7,7 +7,7 @@ the spring alone carries the cap (:func:`demcal.dem.contact.tangential_mindlin`)
 import numba
 
 from demcal.dem.contact import tangential_mindlin
-from demcal.dem.slots import Param, SubModel
+from demcal.dem.submodels.base import Param, SubModel
 
 MODEL = SubModel("tangential", "mindlin", __name__,
                  params=(Param("static_friction", doc="Coulomb coefficient μ_s"),),

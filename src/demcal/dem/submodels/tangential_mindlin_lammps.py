@@ -10,7 +10,7 @@ on sliding ξ is reset so that spring plus damping carry the cap, ξ = (F_cap - 
 import numba
 
 from demcal.dem.contact import spring_dashpot_slider
-from demcal.dem.slots import Param, SubModel
+from demcal.dem.submodels.base import Param, SubModel
 
 MODEL = SubModel("tangential", "mindlin_lammps", __name__,
                  params=(Param("static_friction", doc="Coulomb coefficient μ_s"),),
