@@ -151,17 +151,17 @@ def test_checkpoint_gives_identical_continuation(tmp_path, model, cell_order):
 
 def test_cell_order_changes_nothing_but_the_memory_layout():
     """Sorting the particles by cell (and re-sorting) gives the same motion, in original order."""
-    import demcal.dem.simulation as simulation
+    import demcal.dem.stepping as stepping   # the rebuild reads SORT_EVERY there
 
     plain = _dense_sim(shuffle=True)
-    old = simulation.SORT_EVERY
-    simulation.SORT_EVERY = 2          # re-sort often, with contact history to carry
+    old = stepping.SORT_EVERY
+    stepping.SORT_EVERY = 2            # re-sort often, with contact history to carry
     try:
         ordered = _dense_sim(shuffle=True, cell_order=True)
         plain.run(600 * plain.dt)
         ordered.run(600 * ordered.dt)
     finally:
-        simulation.SORT_EVERY = old
+        stepping.SORT_EVERY = old
     assert ordered.n_rebuilds > 4
     assert not np.array_equal(ordered._ids, np.arange(len(ordered._ids)))
     # same physics up to the summation order of the contact forces (round-off)
