@@ -46,6 +46,7 @@ import time
 from datetime import datetime, timezone
 from pathlib import Path
 
+from lammps_setup import granular_header  # benchmarks/lammps_setup.py
 from results import RESULTS, update_section  # benchmarks/results.py
 
 import numba
@@ -180,19 +181,9 @@ def lammps_input(n, box, dt, steps, warmup, skin):
              f"rolling sds {k_roll:.6g} {gamma_roll:.6g} {ROLLING_FRICTION}")
     L = box
     pad = 0.05 * max(L)
-    return f"""# demcal bench_engine.py: dense JKR packing of {n} spheres
-units si
-atom_style sphere
-atom_modify map array
-boundary f f f
-newton off
-comm_modify vel yes
-read_data packing.data
-neighbor {skin:.6g} bin
-neigh_modify delay 0 every 1 check yes
-pair_style granular
-pair_coeff * * {model}
-fix wx all wall/gran granular {model} xplane 0.0 {L[0]:.9g}
+    head = granular_header(f"demcal bench_engine.py: dense JKR packing of {n} spheres",
+                           "packing.data", skin, model)
+    return head + f"""fix wx all wall/gran granular {model} xplane 0.0 {L[0]:.9g}
 fix wy all wall/gran granular {model} yplane 0.0 {L[1]:.9g}
 fix wz all wall/gran granular {model} zplane 0.0 {L[2]:.9g}
 fix integrate all nve/sphere

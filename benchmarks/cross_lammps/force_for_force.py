@@ -289,11 +289,9 @@ def force_for_force(law: Law | None = None) -> dict:
 
 def _ensure_lammps_env() -> None:
     """Re-execute with the venv's lib/ on LD_LIBRARY_PATH (LAMMPS's MPI library)."""
-    lib = str(Path(sys.executable).parent.parent / "lib")
-    if lib not in os.environ.get("LD_LIBRARY_PATH", "").split(os.pathsep):
-        env = dict(os.environ)
-        env["LD_LIBRARY_PATH"] = lib + os.pathsep + env.get("LD_LIBRARY_PATH", "")
-        os.execve(sys.executable, [sys.executable, *sys.argv], env)
+    from lammps_setup import ensure_library_path   # benchmarks/lammps_setup.py
+
+    ensure_library_path()
 
 
 def _markdown(rep: dict) -> str:

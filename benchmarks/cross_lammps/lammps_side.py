@@ -1,8 +1,10 @@
 """The LAMMPS half of heap for heap: input generated from :mod:`pour`, run by the lammps module.
 
-LAMMPS (PyPI wheel, ``pip install -e ".[lammps]"``) runs serially in this process; the
+LAMMPS (PyPI wheel, ``pip install lammps mpich``) runs serially in this process; the
 wheel's MPI library lives in the venv's ``lib/``, which must be on ``LD_LIBRARY_PATH``
 before the process starts (:func:`ensure_library_path` re-executes the script with it).
+The input's header and the library path are shared with ``bench_engine.py``
+(``benchmarks/lammps_setup.py``).
 """
 
 from __future__ import annotations
@@ -17,15 +19,8 @@ import numpy as np
 
 from pour import PourSpec, box, coefficients, initial_state
 
-
-def ensure_library_path() -> None:
-    """Re-exec this process with the venv's lib/ on LD_LIBRARY_PATH (needed by the wheel)."""
-    lib = str(Path(sys.executable).parent.parent / "lib")
-    if lib not in os.environ.get("LD_LIBRARY_PATH", "").split(os.pathsep):
-        env = dict(os.environ)
-        env["LD_LIBRARY_PATH"] = lib + os.pathsep + env.get("LD_LIBRARY_PATH", "")
-        env.setdefault("OMP_NUM_THREADS", "1")
-        os.execve(sys.executable, [sys.executable, *sys.argv], env)
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))   # benchmarks/lammps_setup.py
+from lammps_setup import ensure_library_path, granular_header  # noqa: E402, F401 (re-exported)
 
 
 def model_args(spec: PourSpec, gamma: float, wall: bool) -> str:
@@ -40,19 +35,9 @@ def model_args(spec: PourSpec, gamma: float, wall: bool) -> str:
 
 
 def input_script(spec: PourSpec, gamma: float, lo, hi, thermo_every: int) -> str:
-    return f"""# demcal benchmarks/cross_lammps: heap for heap, γ = {gamma} J/m²
-units si
-atom_style sphere
-atom_modify map array
-boundary f f f
-newton off
-comm_modify vel yes
-read_data pour.data
-neighbor {0.6e-3:.6g} bin
-neigh_modify delay 0 every 1 check yes
-pair_style granular
-pair_coeff * * {model_args(spec, gamma, wall=False)}
-region disc cylinder z 0 0 {spec.disc_diameter / 2:.17g} {-spec.disc_thickness:.17g} 0 side out units box
+    head = granular_header(f"demcal benchmarks/cross_lammps: heap for heap, γ = {gamma} J/m²",
+                           "pour.data", 0.6e-3, model_args(spec, gamma, wall=False))
+    return head + f"""region disc cylinder z 0 0 {spec.disc_diameter / 2:.17g} {-spec.disc_thickness:.17g} 0 side out units box
 fix disc all wall/gran/region granular {model_args(spec, gamma, wall=True)} region disc
 fix integrate all nve/sphere
 fix grav all gravity 9.81 vector 0 0 -1
