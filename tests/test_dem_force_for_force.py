@@ -7,6 +7,7 @@ since LAMMPS needs the venv's MPI library on ``LD_LIBRARY_PATH`` at start-up.
 
 import importlib.util
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -15,8 +16,11 @@ import pytest
 
 SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "cross_lammps" / "force_for_force.py"
 
-pytestmark = pytest.mark.skipif(importlib.util.find_spec("lammps") is None,
-                                reason="LAMMPS not installed (pip install -e '.[lammps]')")
+# runs when the lammps extra is installed; DEMCAL_REQUIRE_LAMMPS=1 (CI) makes a missing
+# LAMMPS a failure instead of a skip
+pytestmark = pytest.mark.skipif(importlib.util.find_spec("lammps") is None
+                                and os.environ.get("DEMCAL_REQUIRE_LAMMPS") != "1",
+                                reason="LAMMPS not installed (pip install lammps mpich)")
 
 
 def test_lammps_jkr_matches_lammps_on_every_step():
