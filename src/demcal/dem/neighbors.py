@@ -418,7 +418,9 @@ def grid_for(x: np.ndarray, active: np.ndarray, cell_min: float, max_cells: int)
 
     The cell is at least ``cell_min`` (the largest pair cut-off) and grown so that the
     grid has at most ``max(max_cells, MIN_GRID_CELLS)`` cells (particles scattered far
-    apart).
+    apart). The cells are counted in floating point: particles a kilometre apart with a
+    sub-millimetre cut-off give more than 2^63 cells on the first try, which an integer
+    product would wrap to a negative count (issue 26).
     """
     lo, hi, count = active_bounds(x, active)
     if count == 0:
@@ -427,8 +429,9 @@ def grid_for(x: np.ndarray, active: np.ndarray, cell_min: float, max_cells: int)
     size = float(cell_min)
     cap = max(int(max_cells), MIN_GRID_CELLS)
     while True:
-        dims = np.maximum(np.floor(span / size).astype(np.int64) + 1, 1)
-        if int(np.prod(dims)) <= cap:
+        cells = np.maximum(np.floor(span / size) + 1.0, 1.0)   # exact integers below 2^53
+        if float(np.prod(cells)) <= cap:
             break
         size *= 1.26
+    dims = cells.astype(np.int64)
     return lo.astype(np.float64), size, dims.astype(np.int64)
