@@ -6,7 +6,7 @@ import time
 
 from typer.testing import CliRunner
 
-from demcal.cli import app
+from demcal.cli import app, error_line
 from demcal.errors import InputError
 
 runner = CliRunner()
@@ -16,12 +16,11 @@ def invoke(*args) -> tuple[int, str]:
     """Exit code and output of ``demcal ARGS``; an unexpected exception propagates (a bug)."""
     res = runner.invoke(app, [str(a) for a in args], catch_exceptions=True)
     exc = res.exception
-    if isinstance(exc, InputError):
-        return 2, f"error: {exc}"
-    if isinstance(exc, (FileNotFoundError, IsADirectoryError, NotADirectoryError, PermissionError)):
-        return 2, f"error: {exc.strerror or exc}: {exc.filename}"
     if exc is not None and not isinstance(exc, SystemExit):
-        raise exc
+        mapped = error_line(exc)
+        if mapped is None or mapped[0] == 1:   # a bug, or a run that failed: not a user error
+            raise exc
+        return mapped
     return res.exit_code, res.output
 
 

@@ -7,6 +7,14 @@ lists, paths become strings, and NaN and ±inf — which strict JSON (RFC 8259) 
 literal for — become ``null``. :func:`write_json` writes a temporary file in the target's
 folder and renames it over the target (``os.replace``, atomic on POSIX), so a reader or a
 crash never sees half a file.
+
+Reading: :func:`read_json` and :func:`loads_checked` are the one JSON reader of files
+demcal did not write itself (saved models and fits, a command's ``result.json``). Before
+parsing they check the size (:data:`MAX_JSON_BYTES`) and the nesting depth of arrays and
+objects (:data:`MAX_DEPTH`, measured on the text without recursion), so a hostile file is
+a one-line :class:`~demcal.errors.InputError` naming the limit, never a ``RecursionError``.
+:func:`text_depth` does the same count for TOML text, and :func:`check_depth` measures an
+already parsed value (TOML dotted keys nest tables without brackets).
 """
 
 from __future__ import annotations
@@ -14,13 +22,120 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import tempfile
 from pathlib import Path, PurePath
 from typing import Any
 
 import numpy as np
 
-__all__ = ["to_jsonable", "dumps", "write_json", "write_text_atomic", "temp_beside"]
+from demcal.errors import InputError
+
+__all__ = ["to_jsonable", "dumps", "write_json", "write_text_atomic", "temp_beside",
+           "MAX_DEPTH", "MAX_JSON_BYTES", "MAX_TOML_BYTES", "MAX_CSV_BYTES", "text_depth",
+           "check_depth", "check_size", "loads_checked", "read_json"]
+
+#: Deepest nesting of arrays, objects and tables demcal reads. Its own files nest 5 levels
+#: at most (a model's ANOVA rows, a campaign's tables); 64 leaves room for any honest file
+#: and stays far below Python's recursion limit (1000), which the parsers, deep copies and
+#: validators would otherwise hit.
+MAX_DEPTH = 64
+#: Largest JSON file read (bytes): a saved model or fit is a few kB, a result.json < 1 MB.
+MAX_JSON_BYTES = 64_000_000
+#: Largest TOML file read (bytes): configs are a few kB; a scene listing 1e5 particles one
+#: by one is ~10 MB.
+MAX_TOML_BYTES = 32_000_000
+#: Largest CSV table read (bytes): a design or results table of 1e6 runs is ~100 MB.
+MAX_CSV_BYTES = 256_000_000
+
+# Strings and comments, whose brackets do not nest anything (JSON; TOML adds ' and #).
+_JSON_SKIP = re.compile(r'"(?:[^"\\]|\\.)*"')
+_TOML_SKIP = re.compile(r'"""[\s\S]*?"""|\'\'\'[\s\S]*?\'\'\'|"(?:[^"\\\n]|\\.)*"|\'[^\'\n]*\'|#[^\n]*')
+
+
+def text_depth(text: str, *, toml: bool = False) -> int:
+    """Deepest nesting of ``[``/``{`` in JSON (or TOML) text, strings and comments aside.
+
+    A plain scan, no recursion: safe on any input. (A TOML header ``[a]`` counts 1.)
+    """
+    import numpy as np
+
+    bare = (_TOML_SKIP if toml else _JSON_SKIP).sub("", text)
+    b = np.frombuffer(bare.encode("utf-8", "replace"), dtype=np.uint8)
+    if b.size == 0:
+        return 0
+    step = np.zeros(b.size, dtype=np.int64)
+    step[(b == ord("[")) | (b == ord("{"))] = 1
+    step[(b == ord("]")) | (b == ord("}"))] = -1
+    return int(max(0, np.cumsum(step).max()))
+
+
+def check_depth(obj: Any, source: str, *, max_depth: int = MAX_DEPTH) -> None:
+    """Refuse a parsed value (dicts and lists) nested deeper than ``max_depth`` (no recursion)."""
+    stack = [(obj, 0)]
+    while stack:
+        node, depth = stack.pop()
+        if isinstance(node, dict):
+            children = node.values()
+        elif isinstance(node, (list, tuple)):
+            children = node
+        else:
+            continue
+        if depth + 1 > max_depth:
+            raise InputError(f"{source}: nested more than {max_depth} levels deep "
+                             f"(the limit of demcal's readers)")
+        stack.extend((c, depth + 1) for c in children)
+
+
+def check_size(path: str | Path, limit: int, what: str) -> int:
+    """The size of ``path`` in bytes; refused past ``limit`` (before it is read)."""
+    try:
+        size = os.stat(path).st_size
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read ({exc.strerror or exc})") from None
+    if size > limit:
+        raise InputError(f"{path}: {size / 1e6:.3g} MB, larger than the {limit / 1e6:.3g} MB "
+                         f"a {what} may have")
+    return size
+
+
+def loads_checked(text: str, source: str, *, max_depth: int = MAX_DEPTH) -> Any:
+    """Parse strict-enough JSON text after checking its nesting depth; one-line errors."""
+    depth = text_depth(text)
+    if depth > max_depth:
+        raise InputError(f"{source}: arrays or objects nested {depth} levels deep, more than "
+                         f"the limit {max_depth}")
+    try:
+        return json.loads(text)
+    except ValueError as exc:   # JSONDecodeError is a ValueError
+        raise InputError(f"{source}: not valid JSON ({str(exc)[:120]})") from None
+    except RecursionError:   # pragma: no cover - the depth check comes first
+        raise InputError(f"{source}: nested too deeply") from None
+
+
+def read_json(path: str | Path, what: str = "JSON file", *, max_bytes: int = MAX_JSON_BYTES,
+              max_depth: int = MAX_DEPTH) -> Any:
+    """Read a JSON file that demcal did not write: a regular file of at most ``max_bytes``,
+    UTF-8, nested at most ``max_depth`` deep; each problem is a one-line :class:`InputError`."""
+    import stat as _stat
+
+    p = Path(path)
+    try:
+        st = os.stat(p)
+    except OSError as exc:
+        raise InputError(f"{p}: cannot read ({exc.strerror or exc})") from None
+    if _stat.S_ISDIR(st.st_mode):
+        raise InputError(f"{p}: is a directory, not a {what}")
+    if not _stat.S_ISREG(st.st_mode):
+        raise InputError(f"{p}: not a regular file (a FIFO, device or socket), not a {what}")
+    check_size(p, max_bytes, what)
+    try:
+        text = p.read_bytes().decode("utf-8")
+    except UnicodeDecodeError:
+        raise InputError(f"{p}: not a {what} (not UTF-8 text)") from None
+    except OSError as exc:
+        raise InputError(f"{p}: cannot read ({exc.strerror or exc})") from None
+    return loads_checked(text, str(p), max_depth=max_depth)
 
 
 def to_jsonable(obj: Any) -> Any:

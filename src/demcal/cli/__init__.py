@@ -47,16 +47,71 @@ def _register_all() -> None:
 _register_all()
 
 
+def error_line(exc: BaseException) -> tuple[int, str] | None:
+    """The exit code and the one ``error:`` line for an exception that reached the root, or
+    None for one that is a bug (it keeps its traceback).
+
+    - :class:`InputError` (a user mistake) and every ``OSError`` (a read-only file system,
+      a full disk, a name too long, a missing file...) and ``sqlite3`` error while reading or
+      writing: exit 2, one line naming the path and the cause;
+    - :class:`SimulationError` (a run that blew up or cannot go on): exit 1, its one-line
+      reason (the engine's diagnostic is written beside the outputs);
+    - Ctrl-C, also when Numba re-raises it from a compiled kernel as ``SystemError``: 130;
+    - ``RecursionError`` / ``MemoryError``: exit 2, as a last resort behind the guards.
+    """
+    import sqlite3
+
+    from demcal.cli._paths import describe_os_error
+    from demcal.errors import SimulationError
+
+    if isinstance(exc, InputError):
+        return 2, f"error: {exc}"
+    if isinstance(exc, SimulationError):
+        return 1, f"error: {exc}"
+    if isinstance(exc, KeyboardInterrupt) or _is_interrupt(exc):
+        return 130, "interrupted"
+    if isinstance(exc, OSError):
+        return 2, f"error: {describe_os_error(exc)}"
+    if isinstance(exc, sqlite3.Error):
+        return 2, f"error: database: {exc} (is the folder's runs.sqlite a demcal database, " \
+                  "on a disk with space?)"
+    if isinstance(exc, RecursionError):
+        return 2, "error: input nested too deeply (more levels than demcal reads)"
+    if isinstance(exc, MemoryError):   # the resource guards should have refused it before
+        return 2, "error: out of memory: the request is too large for this machine"
+    return None
+
+
+def _is_interrupt(exc: BaseException) -> bool:
+    """A ``SystemError`` that Numba raised while a ``KeyboardInterrupt`` was pending."""
+    if not isinstance(exc, SystemError):
+        return False
+    seen = 0
+    e: BaseException | None = exc
+    while e is not None and seen < 20:
+        if isinstance(e, KeyboardInterrupt):
+            return True
+        e = e.__cause__ or e.__context__
+        seen += 1
+    return "KeyboardInterrupt" in str(exc)
+
+
 def main() -> None:
     """Entry point of the console script."""
+    from demcal.cli._stream import install_ascii_fallback
+
+    install_ascii_fallback()
     try:
         app()
-    except InputError as exc:
-        typer.echo(f"error: {exc}", err=True)
-        sys.exit(2)
-    except (FileNotFoundError, IsADirectoryError, NotADirectoryError, PermissionError) as exc:
-        typer.echo(f"error: {exc.strerror or exc}: {exc.filename}", err=True)
-        sys.exit(2)
-    except MemoryError:   # a last resort: the resource guards should have refused it before
-        typer.echo("error: out of memory: the request is too large for this machine", err=True)
-        sys.exit(2)
+    except BaseException as exc:   # noqa: BLE001 - mapped below, or re-raised untouched
+        if isinstance(exc, SystemExit):
+            raise
+        mapped = error_line(exc)
+        if mapped is None:
+            raise
+        code, line = mapped
+        try:
+            typer.echo(line, err=True)
+        except Exception:   # noqa: BLE001 - stderr itself is gone; the code still tells
+            pass
+        sys.exit(code)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import List, Optional
 
@@ -90,11 +89,10 @@ def predict(
     from demcal.moisture import analysis_from_json, predict_aor
 
     if source.suffix.lower() == ".json":
+        from demcal.jsonio import read_json
+
         check_readable_file(source, "fit JSON file")
-        try:
-            d = json.loads(source.read_text())
-        except (json.JSONDecodeError, UnicodeDecodeError):
-            raise InputError(f"{source}: not a JSON file") from None
+        d = read_json(source, "fit JSON file")
         analysis = analysis_from_json(d, str(source))
     else:
         analysis, _, _ = _fit_from_csv(source, moisture_col, aor_col, models, basis)

@@ -18,6 +18,7 @@ from pydantic import BaseModel, ConfigDict, ValidationError, model_validator
 from pydantic_core import PydanticCustomError
 
 from demcal.errors import InputError
+from demcal.jsonio import MAX_DEPTH, MAX_TOML_BYTES, check_depth, check_size, text_depth
 
 M = TypeVar("M", bound=BaseModel)
 
@@ -104,18 +105,30 @@ def check_readable_file(path: str | Path, what: str = "file") -> Path:
 
 
 def parse_toml_text(text: str, source: str) -> dict:
-    """Parse TOML text; malformed or absurdly nested input is a one-line :class:`InputError`."""
+    """Parse TOML text; malformed or absurdly nested input is a one-line :class:`InputError`.
+
+    The nesting of arrays and inline tables is counted on the text before parsing, and the
+    nesting of tables (dotted keys and headers) on the result, both against
+    :data:`demcal.jsonio.MAX_DEPTH`, so no later deep copy or validator can recurse too far.
+    """
+    depth = text_depth(text, toml=True)
+    if depth > MAX_DEPTH:
+        raise InputError(f"{source}: arrays or inline tables nested {depth} levels deep, more "
+                         f"than the limit {MAX_DEPTH}")
     try:
-        return tomllib.loads(text)
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"{source}: not valid TOML: {exc}") from None
     except RecursionError:
         raise InputError(f"{source}: arrays or tables nested too deeply") from None
+    check_depth(data, source)
+    return data
 
 
 def read_toml(path: str | Path) -> dict:
     """Read a TOML file; a missing, unreadable or malformed file is an :class:`InputError`."""
     p = check_readable_file(path, "TOML file")
+    check_size(p, MAX_TOML_BYTES, "TOML file")
     try:
         text = p.read_bytes().decode("utf-8")
     except UnicodeDecodeError:

@@ -28,6 +28,7 @@ from pydantic import ValidationError
 from demcal.config.base import StrictModel, format_validation_error, read_toml
 from demcal.config.materials import ContactSpec, InteractionProperties, MaterialSpec
 from demcal.errors import InputError
+from demcal.jsonio import MAX_DEPTH, text_depth
 from demcal.resources import check_particles, check_run_length
 
 
@@ -293,8 +294,13 @@ def parse_set(item: str) -> tuple[list[str], object]:
     key, raw = item.split("=", 1)
     key = key.strip()
     if not key or any(not part for part in key.split(".")):
-        raise InputError(f"--set {item!r}: empty key")
+        raise InputError(f"--set {item[:60]!r}: empty key")
+    if key.count(".") + 1 > MAX_DEPTH:
+        raise InputError(f"--set {key[:40]}...: the key has {key.count('.') + 1} parts, more "
+                         f"than the limit {MAX_DEPTH}")
     raw = raw.strip()
+    if text_depth(raw, toml=True) > MAX_DEPTH:
+        raise InputError(f"--set {key}: value nested more than {MAX_DEPTH} levels deep")
     try:
         value = tomllib.loads(f"v = {raw}")["v"]
     except tomllib.TOMLDecodeError:

@@ -8,7 +8,8 @@ units (the fit is done there: well conditioned) and, derived exactly by expandin
 
 from __future__ import annotations
 
-import json
+import math
+
 from dataclasses import dataclass, field
 from itertools import combinations
 from math import comb
@@ -21,7 +22,7 @@ import pandas as pd
 from demcal.doe.factors import Factor, factors_from_dicts
 from demcal.config.base import check_readable_file
 from demcal.errors import InputError
-from demcal.jsonio import write_json
+from demcal.jsonio import read_json, write_json
 
 INTERCEPT = "Intercept"
 MODEL_KIND = "demcal.response_model"
@@ -225,21 +226,33 @@ class ResponseModel:
             raise InputError(f"{source}: not a demcal response model (kind != {MODEL_KIND!r})")
         try:
             factors = factors_from_dicts(d["factors"])
-            return cls(response=str(d["response"]), factors=factors, terms=list(d["terms"]),
-                       coded_coefficients={k: float(v) for k, v in d["coded_coefficients"].items()},
-                       statistics=dict(d.get("statistics", {})))
+            coefs = d["coded_coefficients"]
+            if not isinstance(coefs, Mapping):
+                raise InputError("coded_coefficients: expected a table of term: number")
+            coded = {}
+            for k, v in coefs.items():
+                if isinstance(v, bool) or not isinstance(v, (int, float)):
+                    raise InputError(f"coded_coefficients.{k}: expected a number, got {v!r:.40}")
+                if not math.isfinite(float(v)):
+                    raise InputError(f"coded_coefficients.{k}: must be finite")
+                coded[str(k)] = float(v)
+            terms = d["terms"]
+            if not isinstance(terms, list) or not all(isinstance(t, str) for t in terms):
+                raise InputError("terms: expected a list of term names")
+            stats = d.get("statistics", {})
+            return cls(response=str(d["response"]), factors=factors, terms=list(terms),
+                       coded_coefficients=coded,
+                       statistics=dict(stats) if isinstance(stats, Mapping) else {})
         except KeyError as exc:
             raise InputError(f"{source}: missing key {exc.args[0]!r}") from None
         except InputError as exc:
             raise InputError(f"{source}: {exc}") from None
+        except (TypeError, ValueError, AttributeError) as exc:
+            raise InputError(f"{source}: malformed model ({str(exc)[:100]})") from None
 
     @classmethod
     def load(cls, path: str | Path) -> "ResponseModel":
         """Read a model written by :meth:`save`."""
         p = Path(path)
         check_readable_file(p, "model JSON file")
-        try:
-            d = json.loads(p.read_text())
-        except (json.JSONDecodeError, UnicodeDecodeError):
-            raise InputError(f"{p}: not a JSON file") from None
-        return cls.from_dict(d, str(p))
+        return cls.from_dict(read_json(p, "model JSON file"), str(p))
