@@ -105,12 +105,13 @@ def test_steepest_path_from_a_screening_model(tmp_path):
 
 
 def test_optimize_unreachable_target_warns(tmp_path):
+    # 89°: an angle (issue 26 refuses angle targets outside (0°, 90°)) beyond the model's reach
     model = tmp_path / "m.json"
     ok("doe", "analyze", "rsm", str(EX / "doe/bbd_results.csv"), "--response", "aor_deg", "--save-model", str(model))
-    res = subprocess.run([sys.executable, "-m", "demcal", "doe", "optimize", str(model), "--target", "95",
+    res = subprocess.run([sys.executable, "-m", "demcal", "doe", "optimize", str(model), "--target", "89",
                           "--json", "--no-family", "--starts", "8"], capture_output=True, text=True)
     assert res.returncode == 0
-    assert res.stderr.startswith("warning: target 95 of aor_deg is outside the reachable range")
+    assert res.stderr.startswith("warning: target 89 of aor_deg is outside the reachable range")
     out = json.loads(res.stdout)
     assert out["solutions"][0]["predicted"] == pytest.approx(out["reachable"]["aor_deg"][1], abs=1e-3)
 

@@ -137,26 +137,26 @@ def test_deep_dotted_toml_key(tmp_path):
     scene = tmp_path / "deep.toml"
     scene.write_text("a" + ".a" * 4000 + " = 1\n" + (EX / "scenes/bounce.toml").read_text())
     msg = user_error("simulate", scene, "--out", tmp_path / "o")
-    assert "nested more than 64 levels deep" in msg
+    assert "nested too deeply" in msg and "more than the limit 64" in msg
 
 
 def test_deep_toml_header(tmp_path):
     cfg = tmp_path / "deep.toml"
     cfg.write_text("[" + ".".join(["t"] * 3000) + "]\nx = 1\n")
     msg = user_error("repose", cfg, "--out", tmp_path / "o")
-    assert "nested more than 64 levels deep" in msg
+    assert "nested too deeply" in msg and "more than the limit 64" in msg
 
 
 def test_deep_set_key(tmp_path):
     msg = user_error("repose", EX / "repose_quick.toml", "--out", tmp_path / "o",
                      "--set", ".".join(["k"] * 5000) + "=1")
-    assert "more than the limit 64" in msg
+    assert "nested too deeply" in msg and "more than the limit 64" in msg
 
 
 def test_deep_set_value(tmp_path):
     msg = user_error("repose", EX / "repose_quick.toml", "--out", tmp_path / "o",
                      "--set", "measurement.azimuths_deg=" + "[" * 3000 + "]" * 3000)
-    assert "nested more than 64 levels deep" in msg
+    assert "nested too deeply" in msg and "more than the limit 64" in msg
 
 
 @pytest.mark.parametrize("nest", ["[", '{"a":'])
@@ -165,14 +165,14 @@ def test_deep_json_model(tmp_path, nest):
     model = tmp_path / "m.json"
     model.write_text(nest * 5000 + "1" + close * 5000)
     msg = user_error("doe", "optimize", model, "--target", "40")
-    assert "5000 levels deep, more than the limit 64" in msg
+    assert "nested too deeply (5000 levels, more than the limit 64)" in msg
 
 
 def test_deep_json_moisture_fit(tmp_path):
     fit = tmp_path / "fit.json"
     fit.write_text('{"kind": "demcal.moisture_fit", "fits": ' + "[" * 4000 + "]" * 4000 + "}")
     msg = user_error("moisture", "predict", fit, "--moisture", "0.1")
-    assert "levels deep, more than the limit 64" in msg
+    assert "nested too deeply" in msg and "more than the limit 64" in msg
 
 
 def test_coefficient_that_is_a_string(tmp_path):
@@ -215,3 +215,121 @@ def test_ascii_locale_falls_back_to_ascii(tmp_path):
 def test_invoke_maps_like_main():
     code, out = invoke("--version")
     assert code == 0 and out.strip()
+
+
+# ------------------------------------------------------------------ plausibility and counts
+
+@pytest.fixture(scope="module")
+def rsm_model(tmp_path_factory):
+    p = tmp_path_factory.mktemp("rsm") / "m.json"
+    code, out = invoke("doe", "analyze", "rsm", EX / "doe/bbd_results.csv", "--response",
+                       "aor_deg", "--save-model", p, "--json")
+    assert code == 0, out
+    return p
+
+
+@pytest.mark.parametrize("target", ["-10", "0", "90", "1e300"])
+def test_optimize_angle_target_outside_0_90(rsm_model, target):
+    msg = user_error("doe", "optimize", rsm_model, "--target", target)
+    assert "an angle of repose lies in (0°, 90°)" in msg
+
+
+def test_optimize_1e9_solutions(rsm_model):
+    msg = user_error("doe", "optimize", rsm_model, "--target", "40", "-n", "1000000000",
+                     within=10)
+    assert "more than the limit" in msg
+
+
+def test_steepest_1e9_steps(tmp_path):
+    model = tmp_path / "pb.json"
+    code, out = invoke("doe", "analyze", "screening", EX / "doe/pb_results.csv", "--response",
+                       "aor_deg", "--save-model", model, "--json")
+    assert code == 0, out
+    msg = user_error("doe", "steepest", model, "--out", tmp_path / "p.csv", "--steps",
+                     "1000000000", within=10)
+    assert "more than the limit" in msg
+    assert not (tmp_path / "p.csv").exists()
+
+
+@pytest.mark.parametrize("alpha", ["2", "nan", "0", "-0.1", "1"])
+def test_alpha_must_be_a_level(alpha):
+    msg = user_error("doe", "analyze", "screening", EX / "doe/pb_results.csv", "--response",
+                     "aor_deg", "--alpha", alpha)
+    assert "significance level" in msg
+
+
+def test_factor_box_past_plausible_range_needs_force(tmp_path):
+    f = tmp_path / "f.toml"
+    f.write_text('[[factors]]\nname = "mu"\nkey = "particle_particle.static_friction"\n'
+                 "low = 0.2\nhigh = 1e300\n"
+                 '[[factors]]\nname = "g"\nkey = "particle_particle.surface_energy"\n'
+                 "low = 0.0\nhigh = 1.0\n")
+    msg = user_error("doe", "design", "pb", f, "--out", tmp_path / "d.csv")
+    assert "high of particle_particle.static_friction" in msg and "--force" in msg
+    code, out = invoke("doe", "design", "pb", f, "--out", tmp_path / "d.csv", "--force")
+    assert code == 0, out
+
+
+@pytest.mark.parametrize("key, value", [
+    ("steel.density", "1e300"), ("steel.shear_modulus", "1e-300"),
+    ("material.density", "1e-300"), ("particle_particle.restitution", "1e-300"),
+    ("particle_particle.static_friction", "1e300"), ("particle_steel.rolling_friction", "1e300"),
+    ("run.t_end", "1e300"), ("run.t_end", "1e-300"), ("funnel.top_diameter", "1e6"),
+])
+def test_repose_implausible_values(tmp_path, key, value):
+    msg = user_error("repose", EX / "repose_quick.toml", "--out", tmp_path / "o",
+                     "--set", f"{key}={value}")
+    assert "plausible range" in msg or "greater than" in msg
+    assert not (tmp_path / "o").exists()
+
+
+def test_repose_too_many_azimuths(tmp_path):
+    az = "[" + ",".join(["1.0"] * 1000) + "]"
+    msg = user_error("repose", EX / "repose_quick.toml", "--out", tmp_path / "o",
+                     "--set", f"measurement.azimuths_deg={az}")
+    assert "at most 180" in msg
+
+
+def test_repose_instrument_memory_estimated_before_allocating(tmp_path):
+    msg = user_error("repose", EX / "repose_quick.toml", "--out", tmp_path / "o",
+                     "--set", "funnel.top_diameter=90", within=20)
+    assert "neighbour grid" in msg and "of memory, more than the limit" in msg
+
+
+def test_repose_tiny_pixel(tmp_path):
+    msg = user_error("repose", EX / "repose_quick.toml", "--out", tmp_path / "o",
+                     "--set", "measurement.pixel_mm=1e-6", within=20)
+    assert "pixel" in msg
+
+
+# ------------------------------------------------------------------ moisture
+
+def test_moisture_same_column_twice(tmp_path):
+    msg = user_error("moisture", "fit", _moisture_csv(tmp_path), "--aor-col", "moisture")
+    assert "both the moisture and the AoR column" in msg
+
+
+def test_moisture_two_moisture_columns(tmp_path):
+    p = tmp_path / "two.csv"
+    p.write_text("moisture,mc,aor_deg\n0.05,0.05,30\n0.1,0.1,33\n0.15,0.15,36\n")
+    msg = user_error("moisture", "fit", p)
+    assert "could both be the moisture column" in msg
+
+
+@pytest.mark.parametrize("models", ["", ",", " , "])
+def test_moisture_empty_model_list(tmp_path, models):
+    msg = user_error("moisture", "fit", _moisture_csv(tmp_path), "--models", models)
+    assert "give at least one" in msg
+
+
+def test_moisture_predict_on_nan_parameters(tmp_path):
+    import json
+
+    fit = tmp_path / "fit.json"
+    code, out = invoke("moisture", "fit", _moisture_csv(tmp_path), "--save", fit, "--json")
+    assert code == 0, out
+    d = json.loads(fit.read_text())
+    d["fits"]["linear"]["params"]["a"] = float("nan")
+    fit.write_text(json.dumps(d))   # json writes NaN as the bare word NaN
+    msg = user_error("moisture", "predict", fit, "--moisture", "0.1")
+    assert "not a finite number" in msg

@@ -82,8 +82,8 @@ def check_depth(obj: Any, source: str, *, max_depth: int = MAX_DEPTH) -> None:
         else:
             continue
         if depth + 1 > max_depth:
-            raise InputError(f"{source}: nested more than {max_depth} levels deep "
-                             f"(the limit of demcal's readers)")
+            raise InputError(f"{source}: tables or arrays nested too deeply (more than the "
+                             f"limit {max_depth} levels)")
         stack.extend((c, depth + 1) for c in children)
 
 
@@ -103,8 +103,8 @@ def loads_checked(text: str, source: str, *, max_depth: int = MAX_DEPTH) -> Any:
     """Parse strict-enough JSON text after checking its nesting depth; one-line errors."""
     depth = text_depth(text)
     if depth > max_depth:
-        raise InputError(f"{source}: arrays or objects nested {depth} levels deep, more than "
-                         f"the limit {max_depth}")
+        raise InputError(f"{source}: arrays or objects nested too deeply ({depth} levels, "
+                         f"more than the limit {max_depth})")
     try:
         return json.loads(text)
     except ValueError as exc:   # JSONDecodeError is a ValueError

@@ -235,6 +235,13 @@ def fit_moisture(cm, aor, *, models: Sequence[str] = ("linear", "exponential"),
     basis : {"wet", "dry"}
         Moisture basis, recorded with the result.
     """
+    models = list(models)
+    if not models:
+        raise InputError("no moisture model to fit: give at least one of "
+                         f"{', '.join(MODELS)}")
+    dup = sorted({m for m in models if models.count(m) > 1})
+    if dup:
+        raise InputError(f"moisture model {dup[0]!r} is given twice")
     x, y = _check_xy(cm, aor)
     fits: dict[str, MoistureFit] = {}
     notes: list[str] = []
@@ -264,18 +271,23 @@ def read_moisture_table(path: str | Path, *, moisture: str | None = None,
     df = read_csv(path)
     lower = {str(c).lower(): c for c in df.columns}
 
-    def pick(given, options, what):
+    def pick(given, options, what, flag):
         if given is not None:
             if given not in df.columns:
                 raise InputError(f"{path}: no column {given!r} (columns: {', '.join(map(str, df.columns))})")
             return given
-        for o in options:
-            if o in lower:
-                return lower[o]
+        found = [lower[o] for o in options if o in lower]
+        if len(found) > 1:
+            raise InputError(f"{path}: columns {found[0]!r} and {found[1]!r} could both be the "
+                             f"{what} column; name one with {flag}")
+        if found:
+            return found[0]
         raise InputError(f"{path}: no {what} column (expected one of {', '.join(options)}; or name it)")
 
-    mc = pick(moisture, MOISTURE_COLUMNS, "moisture")
-    ac = pick(aor, AOR_COLUMNS, "angle-of-repose")
+    mc = pick(moisture, MOISTURE_COLUMNS, "moisture", "--moisture-col")
+    ac = pick(aor, AOR_COLUMNS, "angle-of-repose", "--aor-col")
+    if mc == ac:
+        raise InputError(f"{path}: column {mc!r} is given as both the moisture and the AoR column")
     vals = []
     for c in (mc, ac):
         conv = pd.to_numeric(df[c], errors="coerce")
@@ -311,12 +323,21 @@ def analysis_from_json(d: dict, source: str = "moisture fit") -> MoistureAnalysi
         for name, f in d["fits"].items():
             if name not in MODELS:
                 raise InputError(f"{source}: unknown model {name!r}")
+            params = {k: float(v) for k, v in f["params"].items()}
+            bad = [k for k, v in params.items() if not np.isfinite(v)]
+            if bad:
+                raise InputError(f"{source}: fits.{name}.params.{bad[0]} is not a finite "
+                                 "number: the fit cannot predict")
             fits[name] = MoistureFit(
-                model=name, params={k: float(v) for k, v in f["params"].items()},
+                model=name, params=params,
                 std_errors={k: float(v) for k, v in f["std_errors"].items()},
                 covariance=np.asarray(f["covariance"], dtype=float), r_squared=float(f["r_squared"]),
                 rmse=float(f["rmse"]), aic=float(f["aic"]), n=int(f["n"]), df_resid=int(f["df_resid"]),
                 s2=float(f["s2"]), moisture_range=tuple(f["moisture_range"]), basis=str(f["basis"]))
+        if not fits:
+            raise InputError(f"{source}: the file holds no fitted model")
+        if str(d["best"]) not in fits:
+            raise InputError(f"{source}: best = {d['best']!r} is not one of its fits")
         return MoistureAnalysis(fits=fits, best=str(d["best"]), basis=str(d["basis"]), notes=list(d.get("notes", [])))
     except (KeyError, TypeError, ValueError) as exc:
         if isinstance(exc, InputError):

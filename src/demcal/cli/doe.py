@@ -76,7 +76,7 @@ def design(
     seed: Optional[int] = typer.Option(None, "--seed", help="Seed for run order and packing seeds."),
     factors: Optional[str] = typer.Option(None, "--factors", help="Comma-separated subset of factors (e.g. the significant ones for bbd)."),
     as_json: bool = typer.Option(False, "--json", help="Print a JSON summary."),
-    force: bool = typer.Option(False, "--force", help="Build a table larger than half the available memory anyway."),
+    force: bool = typer.Option(False, "--force", help="Build a table larger than half the available memory, or with factor boxes past the plausible ranges, anyway."),
 ) -> None:
     """Write a Plackett-Burman or Box-Behnken design table (actual units, packing seeds)."""
     from demcal.doe.designs import box_behnken, plackett_burman
@@ -86,7 +86,7 @@ def design(
     if kind not in ("pb", "bbd"):
         raise InputError(f"design type must be pb or bbd, got {kind!r}")
     out_file(out, "--out")
-    fs, spec = load_factors(factors_file)
+    fs, spec = load_factors(factors_file, force=force)
     subset = _split_names(factors) or (spec.factors if kind == "bbd" else None)
     if subset:
         by = {f.name: f for f in fs}
@@ -171,6 +171,8 @@ def analyze(
 
     if kind not in ("screening", "rsm"):
         raise InputError(f"analysis must be screening or rsm, got {kind!r}")
+    _level(alpha, "--alpha")
+    _level(alpha_remove, "--alpha-remove")
     out_file(save_model, "--save-model")
     out_dir(plots, "--plots")
     df, fs = _load_results(results, response, factors, factors_file)
@@ -248,6 +250,27 @@ def _parse_pairs(items: Optional[List[str]], what: str) -> dict[str, str]:
     return out
 
 
+#: Most solutions `doe optimize` returns, and most steps of a steepest-ascent path: each is
+#: one row to run (a DEM simulation); thousands are already more than any campaign runs.
+MAX_SOLUTIONS = 1000
+MAX_PATH_STEPS = 10_000
+
+
+def _level(v: float, what: str) -> float:
+    """A significance level: a number strictly between 0 and 1."""
+    if not (math.isfinite(v) and 0.0 < v < 1.0):
+        raise InputError(f"{what} = {v:g}: a significance level lies strictly between 0 and 1")
+    return v
+
+
+def _count(n: int, what: str, limit: int) -> int:
+    """Refuse a count above ``limit`` (the library refuses one below 1)."""
+    if n > limit:
+        raise InputError(f"{what} {n:g} is more than the limit {limit:g} (each one is a run "
+                         "to simulate)")
+    return n
+
+
 def _float(s: str, what: str) -> float:
     try:
         v = float(s)
@@ -277,7 +300,9 @@ def optimize_cmd(
     """Find factor settings that give the target response(s) (Derringer–Suich desirability)."""
     from demcal.doe.model import ResponseModel
     from demcal.doe.optimize import MAX_SECONDS, Goal, optimize
+    from demcal.plausible import check_angle, is_angle_response
 
+    _count(solutions, "--solutions", MAX_SOLUTIONS)
     ms = [ResponseModel.load(p) for p in models]
     names = [m.response for m in ms]
     if len(set(names)) != len(names):
@@ -292,7 +317,10 @@ def optimize_cmd(
             k, v = names[0], t
         else:
             raise InputError("with several models write --target RESPONSE=VALUE")
-        goals.append(Goal(response=k, goal="target", target=_float(v, "--target"), importance=imp.get(k, 1.0)))
+        value = _float(v, "--target")
+        if is_angle_response(k):
+            check_angle(value, f"--target {k}")
+        goals.append(Goal(response=k, goal="target", target=value, importance=imp.get(k, 1.0)))
     for g, items in (("maximize", maximize), ("minimize", minimize)):
         for k in items or []:
             goals.append(Goal(response=k, goal=g, importance=imp.get(k, 1.0)))
@@ -355,6 +383,9 @@ def steepest(
     from demcal.doe.model import ResponseModel
     from demcal.doe.tables import write_csv
 
+    _count(steps, "--steps", MAX_PATH_STEPS)
+    if not (math.isfinite(step) and step > 0):
+        raise InputError(f"--step must be a positive coded step, got {step:g}")
     out_file(out, "--out")
     m = ResponseModel.load(model_file)
     lin = {n: m.coded_coefficients.get(n, 0.0) for n in m.factor_names}

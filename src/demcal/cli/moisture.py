@@ -8,7 +8,7 @@ from typing import List, Optional
 import typer
 from rich.table import Table
 
-from demcal.cli.doe import _console, _echo_json, _float, _fmt, _parse_pairs, _split_names, _warn
+from demcal.cli.doe import _console, _echo_json, _float, _fmt, _parse_pairs, _warn
 from demcal.cli._paths import out_file
 from demcal.errors import InputError
 
@@ -20,7 +20,12 @@ def _fit_from_csv(data: Path, moisture_col, aor_col, models, basis):
     from demcal.moisture import MODELS, fit_moisture, read_moisture_table
 
     cm, aor, _, _ = read_moisture_table(data, moisture=moisture_col, aor=aor_col)
-    names = _split_names(models) if models else ["linear", "exponential"]
+    if models is None:
+        names = ["linear", "exponential"]
+    else:
+        names = [n.strip() for n in models.split(",") if n.strip()]
+        if not names:
+            raise InputError(f"--models {models!r}: give at least one of {', '.join(MODELS)}")
     bad = [m for m in names if m not in MODELS]
     if bad:
         raise InputError(f"unknown moisture model(s) {', '.join(bad)} (choose from {', '.join(MODELS)})")

@@ -13,16 +13,19 @@ def repose(
     preset: str | None = typer.Option(None, "--preset", help="quick | paper (overrides the file's preset)."),
     set_: list[str] = typer.Option([], "--set", help="Override a value: --set particle_particle.static_friction=0.8"),
     json_out: bool = typer.Option(False, "--json", help="Print the result as JSON."),
-    force: bool = typer.Option(False, "--force", help="Run even if the particles exceed the memory limit."),
+    force: bool = typer.Option(False, "--force", help="Run even past the memory limit or the plausible ranges of the parameters."),
 ) -> None:
     """Run the angle-of-repose test (funnel → heap on the disc) and measure its AoR."""
     from demcal.cli._paths import out_dir
     from demcal.config.repose import load_repose_config
     from demcal.scenes.repose import result_summary, run_repose
 
+    from demcal.cli._stream import sigterm_as_exit
+
     out_dir(out, "--out")
     cfg = load_repose_config(config, preset=preset, sets=set_, force=force)
-    res = run_repose(cfg, out, progress=not json_out)
+    with sigterm_as_exit():   # SIGTERM ends the run through its finally blocks
+        res = run_repose(cfg, out, progress=not json_out)
     if json_out:
         from demcal.jsonio import dumps
 

@@ -39,14 +39,17 @@ def run_scene(scene_path: Path, out: Path, *, progress: bool = True, force: bool
                hint="use a larger output_every (or --force)")
     sim = build_simulation(scene)
     out.mkdir(parents=True, exist_ok=True)
-    run = sim.run(
-        settings.t_end,
-        output_every=settings.output_interval,
-        out_dir=out,
-        progress=progress,
-        vtu=settings.vtu,
-        checkpoint_every=settings.checkpoint_every,
-    )
+    try:
+        run = sim.run(
+            settings.t_end,
+            output_every=settings.output_interval,
+            out_dir=out,
+            progress=progress,
+            vtu=settings.vtu,
+            checkpoint_every=settings.checkpoint_every,
+        )
+    except SimulationError as exc:
+        raise blown_up(sim, exc, out, scene_path) from None
     result_path = out / "result.json"
     result: dict = {}
     if result_path.is_file():  # the engine's own record; keep what it says and add ours
@@ -65,6 +68,60 @@ def run_scene(scene_path: Path, out: Path, *, progress: bool = True, force: bool
     )
     write_result_json(result_path, result)
     return result
+
+
+def _culprit(sim) -> tuple[int | None, str]:
+    """The particle a blown-up run points at: the first with a non-finite state, else the
+    fastest one; its index in the scene's order (explicit particles, then lattices)."""
+    import numpy as np
+
+    try:
+        active = np.asarray(sim._active, dtype=bool)
+        x = np.asarray(sim._x, dtype=float)[active]
+        v = np.asarray(sim._v, dtype=float)[active]
+        order = np.asarray(sim._ids)[active]
+    except (AttributeError, IndexError, ValueError):   # no such arrays: no particle to name
+        return None, ""
+    if x.size == 0:
+        return None, ""
+    bad = ~(np.isfinite(x).all(axis=1) & np.isfinite(v).all(axis=1))
+    if bad.any():
+        i, why = int(np.flatnonzero(bad)[0]), "non-finite position or velocity"
+    else:
+        speed = np.hypot(np.hypot(v[:, 0], v[:, 1]), v[:, 2])   # no overflow at 1e300
+        i, why = int(np.argmax(speed)), f"fastest, {float(speed.max()):.3g} m/s"
+    if order is not None:
+        try:
+            i = int(np.asarray(order)[i])
+        except (IndexError, ValueError, TypeError):
+            pass
+    return i, why
+
+
+def blown_up(sim, exc: SimulationError, out: Path, scene_path: Path) -> SimulationError:
+    """A blown-up run as a result: ``result.json`` says so (reason, step, time, particle),
+    ``trajectory.npz`` and ``vtk/`` of the run are removed (their last frames are garbage;
+    a checkpoint is kept), and the returned error is one line for the exit-1 message."""
+    import shutil
+
+    from demcal.dem.io import write_result_json
+
+    particle, why = _culprit(sim)
+    step = int(getattr(sim, "step_count", 0))
+    t = float(getattr(sim, "time", float("nan")))
+    reason = str(exc).splitlines()[0] if str(exc) else "simulation blew up"
+    who = f"; particle {particle} ({why})" if particle is not None else ""
+    for name in ("trajectory.npz",):
+        (out / name).unlink(missing_ok=True)
+    shutil.rmtree(out / "vtk", ignore_errors=True)
+    try:
+        write_result_json(out / "result.json", {
+            "status": "blew_up", "error": reason, "step": step, "time_s": t,
+            "particle": particle, "particle_reason": why or None, "scene": str(scene_path),
+            "outputs": {"checkpoint": "checkpoint.npz"} if (out / "checkpoint.npz").exists() else {}})
+    except OSError:
+        pass
+    return SimulationError(f"{reason}{who}")
 
 
 def _one_line_warning(message, category, filename, lineno, file=None, line=None) -> None:
@@ -87,8 +144,11 @@ def register(app: typer.Typer) -> None:
         ),
     ) -> None:
         """Run a DEM scene: trajectory.npz, a VTU series (vtk/) and result.json in OUT."""
-        with warnings.catch_warnings():
-            # The engine's advice (e.g. too few steps per contact) as one line, not a trace.
+        from demcal.cli._stream import sigterm_as_exit
+
+        with warnings.catch_warnings(), sigterm_as_exit():
+            # The engine's advice (e.g. too few steps per contact) as one line, not a trace;
+            # SIGTERM ends the run through its finally blocks (no temporary files left).
             warnings.showwarning = _one_line_warning
             try:
                 result = run_scene(scene, out, progress=progress and not as_json, force=force)

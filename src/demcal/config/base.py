@@ -113,8 +113,8 @@ def parse_toml_text(text: str, source: str) -> dict:
     """
     depth = text_depth(text, toml=True)
     if depth > MAX_DEPTH:
-        raise InputError(f"{source}: arrays or inline tables nested {depth} levels deep, more "
-                         f"than the limit {MAX_DEPTH}")
+        raise InputError(f"{source}: arrays or inline tables nested too deeply ({depth} "
+                         f"levels, more than the limit {MAX_DEPTH})")
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -138,10 +138,14 @@ def read_toml(path: str | Path) -> dict:
     return parse_toml_text(text, str(p))
 
 
-def validate(model: type[M], data: dict, source: str) -> M:
-    """Validate ``data`` against ``model``; errors become one-line :class:`InputError`."""
+def validate(model: type[M], data: dict, source: str, *, force: bool = False) -> M:
+    """Validate ``data`` against ``model``; errors become one-line :class:`InputError`.
+
+    ``force`` is passed to the validators as context (``{"force": True}``): the
+    plausibility ranges of :mod:`demcal.plausible` are then not enforced.
+    """
     try:
-        return model.model_validate(data)
+        return model.model_validate(data, context={"force": bool(force)})
     except ValidationError as exc:
         raise InputError(format_validation_error(exc, source)) from None
     except RecursionError:

@@ -11,8 +11,9 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from pydantic import Field, model_validator
+from pydantic import Field, ValidationInfo, field_validator, model_validator
 
+from demcal import plausible
 from demcal.config.base import StrictModel
 from demcal.errors import InputError
 
@@ -22,6 +23,23 @@ PositiveFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 NonNegFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
 
 
+def forced(info: ValidationInfo) -> bool:
+    """Whether validation runs with ``force`` (``--force``): the plausibility table's
+    ranges (:mod:`demcal.plausible`) are then not enforced."""
+    ctx = info.context
+    return bool(ctx.get("force")) if isinstance(ctx, dict) else False
+
+
+def plausible_value(name: str, value, info: ValidationInfo):
+    """A field validator's body: ``value`` checked against :data:`demcal.plausible.TABLE`."""
+    if value is None or forced(info) or not isinstance(value, (int, float)):
+        return value
+    msg = plausible.message(name, float(value))
+    if msg is not None:
+        raise ValueError(msg)
+    return value
+
+
 class MaterialSpec(StrictModel):
     """A solid: name, density ρ (kg/m³), shear modulus G (Pa), Poisson ratio ν."""
 
@@ -29,6 +47,11 @@ class MaterialSpec(StrictModel):
     density: PositiveFloat
     shear_modulus: PositiveFloat
     poisson: Annotated[float, Field(gt=-1.0, lt=0.5)]
+
+    @field_validator("density", "shear_modulus")
+    @classmethod
+    def _plausible(cls, v: float, info: ValidationInfo) -> float:
+        return plausible_value(info.field_name, v, info)
 
     def to_engine(self):
         """The engine's :class:`~demcal.dem.materials.Material`."""
@@ -54,6 +77,14 @@ class InteractionProperties(StrictModel):
     eta_n0: NonNegFloat | None = None
     rolling_stiffness: PositiveFloat | None = None
     rolling_damping_coefficient: NonNegFloat | None = None
+
+    @field_validator("restitution", "static_friction", "rolling_friction", "surface_energy")
+    @classmethod
+    def _plausible(cls, v, info: ValidationInfo):
+        v = plausible_value(info.field_name, v, info)
+        if info.field_name == "surface_energy" and v is not None and 0 < v < plausible.GAMMA_ZERO:
+            return 0.0   # behaves as 0 (Hertz), not as a cut-off below floating resolution
+        return v
 
     def to_engine(self, materials: tuple[str, str]):
         """The engine's :class:`~demcal.dem.materials.InteractionPair` for ``materials``."""

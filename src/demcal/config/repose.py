@@ -21,12 +21,11 @@ import tomllib
 from pathlib import Path
 from typing import Literal
 
-from pydantic import Field, model_validator
-
-from pydantic import ValidationError
+from pydantic import Field, ValidationError, ValidationInfo, field_validator, model_validator
 
 from demcal.config.base import StrictModel, format_validation_error, read_toml
-from demcal.config.materials import ContactSpec, InteractionProperties, MaterialSpec
+from demcal.config.materials import (ContactSpec, InteractionProperties, MaterialSpec,
+                                     plausible_value)
 from demcal.errors import InputError
 from demcal.jsonio import MAX_DEPTH, text_depth
 from demcal.resources import check_particles, check_run_length
@@ -53,6 +52,11 @@ class FunnelConfig(StrictModel):
     stl: str | None = None
     stl_scale: float = Field(default=1.0, gt=0)
 
+    @field_validator("top_diameter", "outlet_diameter", "height", "outlet_height")
+    @classmethod
+    def _plausible(cls, v: float, info: ValidationInfo) -> float:
+        return plausible_value("length", v, info)
+
     @model_validator(mode="after")
     def _shape(self) -> "FunnelConfig":
         if self.outlet_diameter > self.top_diameter:
@@ -69,6 +73,11 @@ class DiscConfig(StrictModel):
     diameter: float = Field(gt=0)
     stl: str | None = None
     stl_scale: float = Field(default=1.0, gt=0)
+
+    @field_validator("diameter")
+    @classmethod
+    def _plausible(cls, v: float, info: ValidationInfo) -> float:
+        return plausible_value("length", v, info)
 
 
 class ParticlesConfig(StrictModel):
@@ -103,6 +112,11 @@ class ParticlesConfig(StrictModel):
     feed_zone: float = Field(default=0.5, gt=0, le=1)  # upper fraction of the funnel height
     stop_feed: Literal["count", "rim"] = "count"
     rim_fraction: float = Field(default=0.5, gt=0, le=1)
+
+    @field_validator("radius_mean")
+    @classmethod
+    def _plausible(cls, v: float, info: ValidationInfo) -> float:
+        return plausible_value("radius", v, info)
 
     @model_validator(mode="after")
     def _check(self) -> "ParticlesConfig":
@@ -154,12 +168,24 @@ class RunConfig(StrictModel):
     output_every: float | None = Field(default=0.05, gt=0)
     rolling_model: Literal["A", "C"] = "A"
 
+    @field_validator("t_end")
+    @classmethod
+    def _plausible(cls, v: float, info: ValidationInfo) -> float:
+        return plausible_value("t_end", v, info)
+
+
+#: Most views the heap's silhouette is averaged over: one per degree of a half turn is
+#: already smooth (a view and the opposite one see mirror images), and the rendering's
+#: cost grows with the count (1e6 views of 1000 spheres ran for hours).
+MAX_AZIMUTHS = 180
+
 
 class MeasurementConfig(StrictModel):
     """Side-view rendering of the heap for the AoR estimator (DESIGN §5)."""
 
     pixel_mm: float = Field(default=0.5, gt=0)
-    azimuths_deg: list[float] = Field(default_factory=lambda: [0.0, 45.0, 90.0, 135.0], min_length=1)
+    azimuths_deg: list[float] = Field(default_factory=lambda: [0.0, 45.0, 90.0, 135.0],
+                                      min_length=1, max_length=MAX_AZIMUTHS)
     per_flank: bool = False  # fit each flank separately (left and right angles then differ)
 
 
@@ -296,11 +322,12 @@ def parse_set(item: str) -> tuple[list[str], object]:
     if not key or any(not part for part in key.split(".")):
         raise InputError(f"--set {item[:60]!r}: empty key")
     if key.count(".") + 1 > MAX_DEPTH:
-        raise InputError(f"--set {key[:40]}...: the key has {key.count('.') + 1} parts, more "
-                         f"than the limit {MAX_DEPTH}")
+        raise InputError(f"--set {key[:40]}...: key nested too deeply ({key.count('.') + 1} "
+                         f"parts, more than the limit {MAX_DEPTH})")
     raw = raw.strip()
     if text_depth(raw, toml=True) > MAX_DEPTH:
-        raise InputError(f"--set {key}: value nested more than {MAX_DEPTH} levels deep")
+        raise InputError(f"--set {key}: value nested too deeply (more than the limit "
+                         f"{MAX_DEPTH} levels)")
     try:
         value = tomllib.loads(f"v = {raw}")["v"]
     except tomllib.TOMLDecodeError:
@@ -356,13 +383,66 @@ def build_config(
     if name is not None:
         merged["preset"] = name
     try:
-        cfg = ReposeConfig.model_validate(merged)
+        cfg = ReposeConfig.model_validate(merged, context={"force": bool(force)})
     except ValidationError as exc:
         raise InputError(format_validation_error(exc, source)) from None
     except RecursionError:
         raise InputError(f"{source}: values nested too deeply") from None
     check_particles(particle_count(cfg), f"{source}: particles", force=force)
+    check_instrument_memory(cfg, source, force=force)
     return cfg
+
+
+#: Bytes per cell of the engine's dense neighbour grid (CSR start, counts and the fill
+#: copy: three int64 per cell, rounded up for the binning's temporaries).
+GRID_BYTES_PER_CELL = 32
+#: Bytes per candidate site of the initial packing (centres (n, 3) float64, distances and
+#: masks while the sites are filtered).
+PACKING_BYTES_PER_SITE = 64
+#: Most pixels across a sphere's diameter in the rendered silhouette: the profile is
+#: exact per column, so ~10 pixels a diameter already resolve a heap's flank.
+MAX_PIXELS_PER_DIAMETER = 1000
+#: Bytes per profile column per view of the silhouette (heights, masks, temporaries).
+RENDER_BYTES_PER_COLUMN = 64
+
+
+def instrument_memory(cfg: ReposeConfig) -> dict[str, float]:
+    """Estimated peak memory (bytes) of the parts of a run that grow with the instrument,
+    not with the particle count: the neighbour grid over the domain box, the candidate
+    sites of the packing in the funnel, and the rendered silhouettes (one row per view)."""
+    p, f = cfg.particles, cfg.funnel
+    d_max = 2 * p.radius_max
+    cell = d_max * (1 + cfg.run.skin_fraction)
+    half = max(cfg.disc.diameter, f.top_diameter) / 2 + 0.01
+    height = f.outlet_height + f.height + 0.05 + 0.02
+    cells = math.ceil(2 * half / cell) ** 2 * math.ceil(height / cell)
+    box_volume = f.top_diameter ** 2 * f.height   # the packing scans the funnel's bounding box
+    sites = 4 * box_volume / (1.0 * d_max) ** 3 if p.fill == "packed" else 0.0
+    columns = 2 * half * 1e3 / cfg.measurement.pixel_mm + 3
+    return {"neighbour grid": cells * GRID_BYTES_PER_CELL,
+            "packing sites": sites * PACKING_BYTES_PER_SITE,
+            "silhouettes": len(cfg.measurement.azimuths_deg) * columns * RENDER_BYTES_PER_COLUMN}
+
+
+def check_instrument_memory(cfg: ReposeConfig, source: str, *, force: bool = False) -> None:
+    """Refuse a config whose instrument (funnel, disc, pixel) needs more memory than the
+    limit of :mod:`demcal.resources`, before anything is allocated."""
+    from demcal.resources import check_memory
+
+    d_px = 2 * cfg.particles.radius_max * 1e3 / cfg.measurement.pixel_mm
+    if not force and d_px > MAX_PIXELS_PER_DIAMETER:
+        raise InputError(
+            f"{source}: measurement.pixel_mm = {cfg.measurement.pixel_mm:g} mm puts {d_px:.3g} "
+            f"pixels across a sphere, more than the limit {MAX_PIXELS_PER_DIAMETER} (the "
+            "silhouette's cost grows with it and a heap needs no finer grid); use a larger "
+            "pixel_mm (or --force)")
+    parts = instrument_memory(cfg)
+    name, worst = max(parts.items(), key=lambda kv: kv[1])
+    check_memory(sum(parts.values()),
+                 f"{source}: the instrument ({name}: funnel top {cfg.funnel.top_diameter:g} m, "
+                 f"disc {cfg.disc.diameter:g} m, spheres of {2 * cfg.particles.radius_max:g} m, "
+                 f"pixel {cfg.measurement.pixel_mm:g} mm)", force=force,
+                 hint="use a smaller instrument, larger spheres or pixels (or --force)")
 
 
 def particle_count(cfg: ReposeConfig) -> int:

@@ -246,7 +246,7 @@ def load_scene(path, *, force: bool = False) -> Scene:
 def scene_from_dict(data: dict, *, source: str = "<scene>", base_dir=".",
                     force: bool = False) -> Scene:
     """Validate and check a scene given as a dict (the parsed TOML)."""
-    scene = validate(Scene, data, source)
+    scene = validate(Scene, data, source, force=force)
     scene._base_dir = Path(base_dir)
     scene._source = source
     _check_scene(scene, force=force)
@@ -355,10 +355,30 @@ def _check_scene(scene: Scene, *, force: bool = False) -> None:
             f"{src}: simulation.output_every = {sim.output_every:g} s is longer than t_end = "
             f"{sim.t_end:g} s"
         )
+    _check_plausible(scene, force=force)
     # Resource guards: before anything is allocated (a 1000³ lattice is 1e9 spheres).
     dt = sim.dt if sim.dt is not None else sim.fraction * t_r
     check_run_length(sim.t_end, dt, sim.output_every, f"{src}: simulation", force=force)
     check_particles(scene.n_particles, f"{src}: the scene", force=force)
+
+
+def _check_plausible(scene: Scene, *, force: bool = False) -> None:
+    """The run's and the particles' values against :mod:`demcal.plausible` (the materials and
+    interactions are checked by their own tables). Positions are not limited: two spheres
+    1 km apart are a valid scene."""
+    from demcal.plausible import check
+
+    src = scene.source
+    check("t_end", scene.simulation.t_end, f"{src}: simulation.t_end", force=force)
+    groups = [("particles", scene.particles), ("lattices", scene.lattices)]
+    for table, items in groups:
+        for i, s in enumerate(items):
+            check("radius", s.radius, f"{src}: {table}.{i}.radius", force=force)
+            check("speed", math.hypot(*s.velocity), f"{src}: {table}.{i}.velocity "
+                  "(speed)", force=force)
+            omega = getattr(s, "angular_velocity", (0.0, 0.0, 0.0))
+            check("angular_speed", math.hypot(*omega),
+                  f"{src}: {table}.{i}.angular_velocity (magnitude)", force=force)
 
 
 def _rayleigh_step(scene: Scene) -> tuple[float, str]:

@@ -20,9 +20,10 @@ from typing import Sequence
 
 import numpy as np
 import pandas as pd
-from pydantic import Field, field_validator, model_validator
+from pydantic import Field, ValidationInfo, field_validator, model_validator
 
-from demcal.config.base import StrictModel, load_toml
+from demcal import plausible
+from demcal.config.base import StrictModel, read_toml, validate
 from demcal.errors import InputError
 
 #: a factor name must be usable in term names such as ``A^2`` and ``A*B``
@@ -156,6 +157,21 @@ class FactorSpec(StrictModel):
             raise ValueError(f"center ({self.center}) must lie between low and high")
         return self
 
+    @model_validator(mode="after")
+    def _plausible(self, info: ValidationInfo) -> "FactorSpec":
+        """A factor that sets a known parameter (``key`` ending in ``density``,
+        ``static_friction``...) keeps its box inside :data:`demcal.plausible.TABLE`."""
+        ctx = info.context
+        if self.key is None or (isinstance(ctx, dict) and ctx.get("force")):
+            return self
+        name = self.key.rsplit(".", 1)[-1]
+        if name in plausible.TABLE:
+            for end in ("low", "high"):
+                msg = plausible.message(name, getattr(self, end))
+                if msg is not None:
+                    raise ValueError(f"{end} of {self.key}: {msg}")
+        return self
+
 
 class DesignSpec(StrictModel):
     """Optional ``[design]`` table: defaults for ``demcal doe design``."""
@@ -174,12 +190,14 @@ class FactorsFile(StrictModel):
     design: DesignSpec = DesignSpec()
 
 
-def load_factors(path: str | Path) -> tuple[list[Factor], DesignSpec]:
+def load_factors(path: str | Path, *, force: bool = False) -> tuple[list[Factor], DesignSpec]:
     """Read a factors TOML file (``[[factors]]`` tables with name, unit, low, high, center).
 
-    Returns the factors and the optional ``[design]`` defaults.
+    Returns the factors and the optional ``[design]`` defaults. A factor whose ``key`` sets
+    a parameter of :data:`demcal.plausible.TABLE` must keep its box inside the plausible
+    range unless ``force``.
     """
-    spec = load_toml(path, FactorsFile)
+    spec = validate(FactorsFile, read_toml(path), str(path), force=force)
     factors = check_factors(
         Factor(name=s.name, low=s.low, high=s.high, unit=s.unit, center=s.center, key=s.key)
         for s in spec.factors

@@ -16,21 +16,34 @@ writes into ``{out}`` either
   ``diameter``), or a LAMMPS / LIGGGHTS text dump (``dump*``; columns ``x y z`` and
   ``radius`` or ``diameter``; the last snapshot is measured).
 
-A command that exits non-zero, is killed, runs past ``timeout_s`` or writes garbage is a
+A command that exits non-zero, is killed, runs past ``timeout_s`` or writes garbage (not
+JSON, JSON nested deeper than :data:`demcal.jsonio.MAX_DEPTH` or larger than
+:data:`RESULT_MAX_BYTES`, values of the wrong type, a particle file its reader rejects) is a
 failed run (:class:`~demcal.errors.SimulationError` with the reason and the tail of its
-stderr); the campaign goes on. The command runs in its own process group, killed whole on a
-timeout, and gets SIGKILL when the worker running it dies (Linux ``PR_SET_PDEATHSIG``).
+stderr); the campaign goes on. A response that is an angle (``*_deg``, ``angle*``,
+``aor*``) outside (0°, 90°) is refused for that run, with the reason.
+
+Its stdout and stderr are read through pipes and only their last :data:`TAIL_BYTES` are
+kept (``stdout.txt``, ``stderr.txt``), so a command that writes gigabytes costs no memory.
+
+Processes: the command runs in its own process group and gets SIGKILL when the worker
+running it dies (Linux ``PR_SET_PDEATHSIG``). When it exits (or times out), demcal ends
+whatever remains of its group, and also the processes it started that left the group
+(``setsid``, a daemon): they are found by the variable ``DEMCAL_RUN_TAG`` that they inherit
+from the command, and reported in the run's notes. A process that both left the group and
+cleared its environment cannot be found (docs/calibrate.md, "What demcal cleans up").
 """
 
 from __future__ import annotations
 
 import hashlib
-import json
 import os
 import signal
 import subprocess
 import sys
+import threading
 import time
+import uuid
 from pathlib import Path
 from typing import Sequence
 
@@ -39,10 +52,70 @@ import numpy as np
 from demcal.config.campaign import CommandSettings, resolve_path
 from demcal.config.repose import parse_set
 from demcal.errors import InputError, SimulationError
+from demcal.jsonio import read_json
+from demcal.plausible import ANGLE_RANGE_DEG, is_angle_response
 from demcal.scenes.base import HEAP_RESPONSES, finite_or_none, heap_responses
 
 STDERR_TAIL_LINES = 6
 STDERR_TAIL_CHARS = 400
+#: Bytes kept of a command's stdout and of its stderr (the last ones).
+TAIL_BYTES = 64 * 1024
+#: Largest result.json read (bytes): named responses and a few notes are well under 1 MB.
+RESULT_MAX_BYTES = 16_000_000
+#: The environment variable that marks a run's processes (its value is unique per run).
+TAG_ENV = "DEMCAL_RUN_TAG"
+#: Seconds the readers of the pipes may take to drain once the command's processes ended.
+DRAIN_S = 5.0
+
+
+class StreamTail:
+    """The last ``limit`` bytes of a stream, read on a thread (bounded memory)."""
+
+    def __init__(self, fd: int, limit: int = TAIL_BYTES):
+        self.limit = limit
+        self.buf = bytearray()
+        self.total = 0
+        self._fd = fd
+        self.thread = threading.Thread(target=self._read, daemon=True, name="demcal-tail")
+        self.thread.start()
+
+    def _read(self) -> None:
+        try:
+            while True:
+                chunk = os.read(self._fd, 1 << 16)
+                if not chunk:
+                    break
+                self.total += len(chunk)
+                self.buf += chunk
+                if len(self.buf) > 2 * self.limit:
+                    del self.buf[:len(self.buf) - self.limit]
+        except OSError:
+            pass
+        finally:
+            try:
+                os.close(self._fd)
+            except OSError:
+                pass
+
+    def join(self, timeout: float) -> None:
+        self.thread.join(timeout)
+
+    def data(self) -> bytes:
+        return bytes(self.buf[-self.limit:])
+
+    def text(self) -> str:
+        return self.data().decode("utf-8", errors="replace")
+
+    def save(self, path: Path) -> None:
+        """Write the tail to ``path``, with a first line saying how much was dropped."""
+        data = self.data()
+        dropped = self.total - len(data)
+        head = (f"[demcal kept the last {len(data)} of {self.total} bytes]\n".encode()
+                if dropped > 0 else b"")
+        try:
+            path.write_bytes(head + data)
+        except OSError:
+            pass
 
 
 def set_parent_death_signal(sig: int = signal.SIGKILL) -> None:
@@ -136,53 +209,59 @@ class CommandScene:
         for k, v in subs.items():
             argv = [a.replace(k, v) for a in argv]
         t0 = time.perf_counter()
-        stderr_path = out / "stderr.txt"
+        tag = uuid.uuid4().hex
+        env = dict(os.environ, **{TAG_ENV: tag})
+        out_r, out_w = os.pipe()
+        err_r, err_w = os.pipe()
         try:
-            with (out / "stdout.txt").open("wb") as so, stderr_path.open("wb") as se:
-                proc = subprocess.Popen(argv, cwd=config["cwd"], stdin=subprocess.DEVNULL, stdout=so,
-                                        stderr=se, preexec_fn=_child_setup)
+            proc = subprocess.Popen(argv, cwd=config["cwd"], stdin=subprocess.DEVNULL, stdout=out_w,
+                                    stderr=err_w, preexec_fn=_child_setup, env=env)
         except OSError as exc:
+            for fd in (out_r, out_w, err_r, err_w):
+                os.close(fd)
             raise SimulationError(f"command {argv[0]!r} could not start: {exc.strerror or exc}") from None
+        os.close(out_w)
+        os.close(err_w)
+        so, se = StreamTail(out_r), StreamTail(err_r)
+        notes: list[str] = []
+
+        def finish() -> None:   # end what the command left running, keep the streams' tails
+            notes.extend(end_leftovers(proc.pid, tag))
+            so.join(DRAIN_S)
+            se.join(DRAIN_S)
+            so.save(out / "stdout.txt")
+            se.save(out / "stderr.txt")
+
         try:
             rc = proc.wait(timeout=config["timeout_s"])
         except subprocess.TimeoutExpired:
             _kill_group(proc)
+            finish()
             raise SimulationError(f"command timed out after {config['timeout_s']:g} s; stderr: "
-                                  f"{stderr_tail(_read(stderr_path))}") from None
+                                  f"{stderr_tail(se.text())}") from None
         except BaseException:   # the worker is stopped (Ctrl-C): the command goes with it
             _kill_group(proc)
+            finish()
             raise
+        finish()
         wall = time.perf_counter() - t0
         if rc != 0:
             how = (f"was killed by {signal.Signals(-rc).name}" if rc < 0 and -rc in signal.valid_signals()
                    else f"exited with status {rc}")
-            raise SimulationError(f"command {how}; stderr: {stderr_tail(_read(stderr_path))}")
+            tail = "; ".join(notes)
+            raise SimulationError(f"command {how}; stderr: {stderr_tail(se.text())}"
+                                  + (f"; {tail}" if tail else ""))
         summary = self._read_outputs(out, config)
+        if notes:
+            summary["notes"] = list(summary.get("notes") or []) + notes
         summary.update(wall_time_s=wall, seed=config["seed"], parameters=config["parameters"])
         return summary
 
     def _read_outputs(self, out: Path, config: dict) -> dict:
         names = config["responses"]
         res_path = out / "result.json"
-        if res_path.is_file():
-            try:
-                data = json.loads(res_path.read_text())
-            except (ValueError, UnicodeDecodeError) as exc:
-                raise SimulationError(f"result.json is not valid JSON ({exc})") from None
-            if not isinstance(data, dict) or not isinstance(data.get("responses"), dict):
-                raise SimulationError('result.json: expected {"responses": {"name": degrees, ...}}')
-            got = data["responses"]
-            responses, refused = {}, {}
-            for n in names:
-                v = got.get(n)
-                if v is not None and finite_or_none(v) is None:
-                    raise SimulationError(f"result.json: response {n!r} is {v!r}, not a finite number")
-                responses[n] = finite_or_none(v)
-                if responses[n] is None:
-                    refused[n] = str((data.get("refused") or {}).get(n) or f"the command gave no {n}")
-            return {"responses": responses, "refused": refused, "source": "result.json",
-                    "notes": [str(x) for x in data.get("notes", [])][:20]
-                    if isinstance(data.get("notes"), list) else []}
+        if res_path.exists():
+            return read_result_json(res_path, names)
         particles = find_particle_file(out)
         if particles is None:
             raise SimulationError("the command wrote neither result.json nor particle positions "
@@ -192,11 +271,120 @@ class CommandScene:
                                  radius * config["measure"]["length_scale"], out, config, particles.name)
 
 
-def _read(path: Path) -> str:
+def read_result_json(path: Path, names: Sequence[str]) -> dict:
+    """The responses of a command's ``result.json``; anything malformed fails the run.
+
+    Expected: ``{"responses": {name: number|null}, "refused": {name: reason}?, "notes":
+    [text]?}``. An angle response outside (0°, 90°) is refused (with the reason), not taken.
+    """
     try:
-        return path.read_text(errors="replace")
-    except OSError:
-        return ""
+        data = read_json(path, "result.json", max_bytes=RESULT_MAX_BYTES)
+    except InputError as exc:
+        raise SimulationError(f"result.json: {str(exc).removeprefix(str(path) + ': ')}") from None
+    if not isinstance(data, dict) or not isinstance(data.get("responses"), dict):
+        raise SimulationError('result.json: expected {"responses": {"name": degrees, ...}}')
+    got = data["responses"]
+    given_refused = data.get("refused")
+    if given_refused is not None and not isinstance(given_refused, dict):
+        raise SimulationError('result.json: "refused" must be a table {"name": "reason"}, got '
+                              f"{type(given_refused).__name__}")
+    given_refused = given_refused or {}
+    notes_in = data.get("notes")
+    if notes_in is not None and not isinstance(notes_in, list):
+        raise SimulationError(f'result.json: "notes" must be a list of texts, got '
+                              f"{type(notes_in).__name__}")
+    responses: dict = {}
+    refused: dict = {}
+    lo, hi = ANGLE_RANGE_DEG
+    for n in names:
+        v = got.get(n)
+        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float))):
+            raise SimulationError(f"result.json: response {n!r} is {str(v)[:40]!r}, not a number")
+        if v is not None and finite_or_none(v) is None:
+            raise SimulationError(f"result.json: response {n!r} is {v!r}, not a finite number")
+        value = finite_or_none(v)
+        if value is not None and is_angle_response(n) and not lo < value < hi:
+            refused[n] = (f"the command gave {n} = {value:g}°, not an angle of repose "
+                          "(outside (0°, 90°))")
+            value = None
+        responses[n] = value
+        if value is None and n not in refused:
+            reason = given_refused.get(n)
+            refused[n] = (str(reason)[:400] if isinstance(reason, (str, int, float)) and reason != ""
+                          else f"the command gave no {n}")
+    notes = [str(x)[:400] for x in (notes_in or []) if isinstance(x, (str, int, float))][:20]
+    return {"responses": responses, "refused": refused, "source": "result.json", "notes": notes}
+
+
+def _proc_pids() -> list[int]:
+    try:
+        return [int(d) for d in os.listdir("/proc") if d.isdigit()]
+    except OSError:   # pragma: no cover - not Linux
+        return []
+
+
+def tagged_processes(tag: str) -> list[int]:
+    """Live processes (not this one) whose environment holds ``DEMCAL_RUN_TAG=tag``."""
+    mark = f"{TAG_ENV}={tag}".encode()
+    me = os.getpid()
+    found = []
+    for pid in _proc_pids():
+        if pid == me:
+            continue
+        try:
+            with open(f"/proc/{pid}/environ", "rb") as fh:
+                env = fh.read()
+            with open(f"/proc/{pid}/stat", "rb") as fh:
+                state = fh.read().rsplit(b")", 1)[-1].split()[0]
+        except OSError:   # gone, or not ours
+            continue
+        if state != b"Z" and mark in env.split(b"\0"):
+            found.append(pid)
+    return found
+
+
+def end_leftovers(pgid: int, tag: str) -> list[str]:
+    """End what a finished command left running: its process group, and the processes
+    that carry its tag but left the group (``setsid``). Returns notes for the run."""
+    notes: list[str] = []
+    if not sys.platform.startswith("linux"):   # pragma: no cover
+        try:
+            os.killpg(pgid, signal.SIGKILL)
+        except (ProcessLookupError, PermissionError):
+            pass
+        return notes
+    in_group: set[int] = set()
+    outside: list[int] = []
+    for _ in range(5):   # a process may fork while it is ended: look again until none
+        tagged = tagged_processes(tag)
+        group = []
+        for pid in tagged:
+            try:
+                (group if os.getpgid(pid) == pgid else outside).append(pid)
+            except ProcessLookupError:
+                pass
+        in_group.update(group)
+        try:
+            os.killpg(pgid, signal.SIGKILL)
+        except (ProcessLookupError, PermissionError):
+            pass
+        for pid in set(outside):
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except (ProcessLookupError, PermissionError):
+                pass
+        if not tagged:
+            break
+        time.sleep(0.05)
+    if in_group:
+        notes.append(f"the command left {len(in_group)} process(es) running in its process group; "
+                     "demcal ended them")
+    if outside:
+        pids = sorted(set(outside))
+        notes.append(f"{len(pids)} process(es) started by the command left its process group "
+                     f"(setsid or a daemon; pid {', '.join(map(str, pids[:10]))}); demcal ended "
+                     f"them (they carried {TAG_ENV})")
+    return notes
 
 
 def _kill_group(proc: subprocess.Popen) -> None:
@@ -234,7 +422,8 @@ def read_particles(path: Path) -> tuple[np.ndarray, np.ndarray]:
             x, r = read_lammps_dump(path)
     except SimulationError:
         raise
-    except Exception as exc:   # a garbage file of any kind: the run failed, say why
+    except (Exception, SystemExit) as exc:   # a garbage file of any kind (meshio may even
+        # call sys.exit): the run failed, say why
         raise SimulationError(f"{path.name}: cannot read particle positions "
                               f"({type(exc).__name__}: {str(exc)[:120]})") from None
     x = np.asarray(x, dtype=float)
