@@ -81,7 +81,8 @@ def test_blown_up_run_is_exit_1_one_line_and_no_trajectory(tmp_path):
     assert rec["status"] == "blew_up" and rec["step"] == 1 and rec["particle"] == 0
 
 
-def test_sigterm_leaves_no_temporary_trajectory(tmp_path):
+@pytest.mark.parametrize("sig, code", [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
+def test_signal_leaves_no_temporary_trajectory(tmp_path, sig, code):
     scene = tmp_path / "s.toml"
     scene.write_text(SCENE.replace("t_end = 1e-3", "t_end = 5.0")
                      .replace("output_every = 1e-4", "output_every = 1e-3")
@@ -89,19 +90,21 @@ def test_sigterm_leaves_no_temporary_trajectory(tmp_path):
     out = tmp_path / "out"
     proc = subprocess.Popen([sys.executable, "-m", "demcal", "simulate", str(scene), "--out",
                              str(out), "--no-progress", "--force"], env=_env(),
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         deadline = time.time() + 400
         while time.time() < deadline and not list(out.glob(".trajectory.*")):
             time.sleep(0.2)   # the run's spool folder exists: the run is under way
         assert list(out.glob(".trajectory.*")), "the run never started"
         time.sleep(1.0)
-        proc.send_signal(signal.SIGTERM)
+        proc.send_signal(sig)
         proc.wait(timeout=120)
     finally:
         if proc.poll() is None:
             proc.kill()
-    assert proc.returncode == 143, proc.stderr.read()[-2000:]
+    assert proc.returncode == code, proc.stderr.read()[-2000:]
+    assert b"Traceback" not in proc.stderr.read()
     assert not list(out.glob(".trajectory.*"))
     assert not list(out.glob(".*.tmp"))
 
@@ -133,3 +136,17 @@ def test_interrupt_inside_a_kernel_is_exit_130(exc, code):
             exc, code = chained, 130
     assert error_line(exc)[0] == code
     assert error_line(SystemError("unrelated")) is None
+
+
+def test_stale_spool_of_a_killed_run_is_removed(tmp_path):
+    import numpy as np
+
+    from demcal.dem.io import TrajectoryWriter
+
+    stale = tmp_path / ".trajectory.abc123"
+    stale.mkdir()
+    (stale / "x.f64").write_bytes(b"\0" * 64)
+    (tmp_path / ".trajectory.npz.xyz.tmp").write_bytes(b"junk")
+    with TrajectoryWriter(tmp_path, np.ones(2) * 1e-3, vtu=False) as w:
+        w.append(0.0, np.zeros((2, 3)), np.zeros((2, 3)), np.zeros((2, 3)))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["trajectory.npz"]

@@ -87,6 +87,22 @@ def load_checkpoint(path) -> tuple[dict[str, np.ndarray], dict]:
     return arrays, meta
 
 
+def remove_stale_spools(out_dir) -> list[Path]:
+    """Remove what a run killed outright (SIGKILL, a power cut) left in ``out_dir``: its
+    ``.trajectory.*`` spool folder and the ``.trajectory.npz.*.tmp`` / ``.particles.pvd.*.tmp``
+    temporaries. One run writes one folder, so any of them found at a start is stale."""
+    out_dir = Path(out_dir)
+    gone = []
+    for pattern in (".trajectory.*", ".trajectory.npz.*.tmp", "vtk/.particles.pvd.*.tmp"):
+        for p in out_dir.glob(pattern):
+            if p.is_dir() and not p.is_symlink():
+                shutil.rmtree(p, ignore_errors=True)
+            else:
+                p.unlink(missing_ok=True)
+            gone.append(p)
+    return gone
+
+
 def _as_frame(a, n: int, what: str) -> np.ndarray:
     arr = np.asarray(a, dtype=np.float64)
     if arr.shape != (n, 3):
@@ -117,6 +133,7 @@ class TrajectoryWriter:
         self.n = self.radius.size
         self.vtu = vtu
         self.times: list[float] = []
+        remove_stale_spools(self.out_dir)
         self._spool = Path(tempfile.mkdtemp(prefix=".trajectory.", dir=self.out_dir))
         self._files = {k: (self._spool / f"{k}.f64").open("wb") for k in _FIELDS}
         self._closed = False

@@ -280,7 +280,9 @@ def read_result_json(path: Path, names: Sequence[str]) -> dict:
     try:
         data = read_json(path, "result.json", max_bytes=RESULT_MAX_BYTES)
     except InputError as exc:
-        raise SimulationError(f"result.json: {str(exc).removeprefix(str(path) + ': ')}") from None
+        why = str(exc).removeprefix(str(path) + ": ")
+        raise SimulationError(f"result.json is {why}" if why.startswith("not ")
+                              else f"result.json: {why}") from None
     if not isinstance(data, dict) or not isinstance(data.get("responses"), dict):
         raise SimulationError('result.json: expected {"responses": {"name": degrees, ...}}')
     got = data["responses"]
