@@ -33,6 +33,7 @@ from scipy import stats
 from scipy.optimize import OptimizeWarning, curve_fit
 
 from demcal.doe.tables import read_csv
+from demcal.plausible import ANGLE_RANGE_DEG
 from demcal.errors import InputError
 
 MODELS = ("linear", "exponential", "exponential_offset")
@@ -162,7 +163,8 @@ def _check_xy(cm, aor) -> tuple[np.ndarray, np.ndarray]:
     if x.max() > 1:
         hint = " (percent? divide by 100)" if x.max() <= 100 else ""
         raise InputError(f"moisture {x.max():g} is above 1: moisture is a fraction in [0, 1]{hint}")
-    bad = (y <= 0) | (y >= 90)
+    lo, hi = ANGLE_RANGE_DEG   # the plausibility table's definition of an angle of repose
+    bad = (y <= lo) | (y >= hi)
     if bad.any():
         raise InputError(f"angle of repose {y[bad][0]:g}° is outside (0, 90) degrees")
     if np.ptp(x) == 0:

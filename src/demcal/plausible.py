@@ -94,6 +94,10 @@ TABLE: dict[str, Range] = {
         0.0, 1e4, "m/s",
         "10 km/s is above any impact on granular matter studied with DEM (a rifle bullet "
         "flies at ~1 km/s; granular flows at a few m/s)"),
+    "gravity": Range(
+        0.0, 1e4, "m/s²",
+        "from none (a test in space) to 1000 g, above the largest geotechnical centrifuges "
+        "(~200 g)"),
     "angular_speed": Range(
         0.0, 1e6, "rad/s",
         "1e6 rad/s spins a 1 mm sphere's surface at 1 km/s"),

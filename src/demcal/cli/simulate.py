@@ -140,7 +140,7 @@ def register(app: typer.Typer) -> None:
             True, "--progress/--no-progress", help="Show a progress bar (off with --json)."
         ),
         force: bool = typer.Option(
-            False, "--force", help="Run even beyond the memory, step, frame and disk limits."
+            False, "--force", help="Run even beyond the memory, step, frame and disk limits and the plausible ranges of the parameters."
         ),
     ) -> None:
         """Run a DEM scene: trajectory.npz, a VTU series (vtk/) and result.json in OUT."""

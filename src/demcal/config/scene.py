@@ -370,6 +370,8 @@ def _check_plausible(scene: Scene, *, force: bool = False) -> None:
 
     src = scene.source
     check("t_end", scene.simulation.t_end, f"{src}: simulation.t_end", force=force)
+    check("gravity", math.hypot(*scene.simulation.gravity), f"{src}: simulation.gravity "
+          "(magnitude)", force=force)
     groups = [("particles", scene.particles), ("lattices", scene.lattices)]
     for table, items in groups:
         for i, s in enumerate(items):
