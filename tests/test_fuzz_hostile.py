@@ -259,3 +259,73 @@ def test_ascii_fallback_encodes_anything(text):
 
     out = text.encode("ascii", errors=HANDLER).decode("ascii")
     assert ("°" not in text) or "deg" in out
+
+
+# ------------------------------------------------------------------ blown up
+
+@FUZZ_FEW
+@given(n=st.integers(1, 6), data=st.data())
+def test_blown_up_names_an_active_particle_and_removes_outputs(tmp_path_factory, n, data):
+    import types
+
+    import numpy as np
+
+    from demcal.cli.simulate import blown_up
+    from demcal.errors import SimulationError
+
+    vals = st.sampled_from([0.0, 1.0, -3.0, 1e300, -1e300, math.inf, math.nan])
+    v = np.array(data.draw(st.lists(st.lists(vals, min_size=3, max_size=3), min_size=n,
+                                    max_size=n)), dtype=float)
+    active = np.array(data.draw(st.lists(st.booleans(), min_size=n, max_size=n)))
+    active[data.draw(st.integers(0, n - 1))] = True
+    ids = np.array(data.draw(st.permutations(range(n))))
+    sim = types.SimpleNamespace(_x=np.zeros((n, 3)), _v=v, _active=active, _ids=ids,
+                                step_count=7, time=1.5e-6)
+    out = tmp_path_factory.mktemp("b")
+    (out / "vtk").mkdir()
+    (out / "trajectory.npz").write_bytes(b"x")
+    err = blown_up(sim, SimulationError("simulation blew up at t = 1.5e-06 s (step 7): x"),
+                   out, Path("s.toml"))
+    msg = str(err)
+    assert "\n" not in msg and "step 7" in msg
+    particle = int(msg.rsplit("particle ", 1)[1].split()[0])
+    assert particle in set(ids[active].tolist())
+    assert not (out / "vtk").exists() and not (out / "trajectory.npz").exists()
+
+
+# ------------------------------------------------------------------ processes
+
+@settings(FUZZ_FEW, max_examples=min(FUZZ_FEW.max_examples, 4))
+@given(in_group=st.integers(0, 2), outside=st.integers(0, 2))
+def test_command_leftovers_are_ended_and_counted(tmp_path_factory, in_group, outside):
+    import uuid
+
+    from demcal.scenes.command import SCENE
+
+    d = tmp_path_factory.mktemp("p")
+    token = f"demcal-fuzz-{uuid.uuid4().hex}"
+    script = d / "spawn.py"
+    script.write_text(
+        "import json, os, subprocess, sys\n"
+        f"for k in range({in_group} + {outside}):\n"
+        "    subprocess.Popen([sys.executable, '-c', 'import time; time.sleep(600)', "
+        f"'{token}'], start_new_session=k >= {in_group})\n"
+        "json.dump({'responses': {'angle_deg': 40.0}}, "
+        "open(os.path.join(sys.argv[1], 'result.json'), 'w'))\n")
+    cfg = {"argv": [sys.executable, str(script), "{out}"], "cwd": str(d), "parameters": {},
+           "seed": 1, "timeout_s": 60, "responses": ["angle_deg"], "measure": {}}
+    res = SCENE.run(cfg, d / "run")
+    notes = " ".join(res.get("notes", []))
+    alive = []
+    for pid in os.listdir("/proc"):
+        try:
+            cmd = Path(f"/proc/{pid}/cmdline").read_bytes()
+            state = Path(f"/proc/{pid}/stat").read_bytes().rsplit(b")", 1)[-1].split()[0]
+        except (OSError, ValueError):
+            continue
+        if token.encode() in cmd and state != b"Z":
+            alive.append(int(pid))
+    for pid in alive:   # never leave them, even when the assertion fails
+        os.kill(pid, 9)
+    assert alive == []
+    assert (f"{outside} process(es) started by the command left" in notes) == (outside > 0)

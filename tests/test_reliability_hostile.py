@@ -333,3 +333,16 @@ def test_moisture_predict_on_nan_parameters(tmp_path):
     fit.write_text(json.dumps(d))   # json writes NaN as the bare word NaN
     msg = user_error("moisture", "predict", fit, "--moisture", "0.1")
     assert "not a finite number" in msg
+
+
+# ------------------------------------------------------------------ command scene outputs
+
+def test_garbage_vtu_fails_the_run_not_the_campaign(tmp_path):
+    """meshio answers some garbage with ``sys.exit``; that is one failed run."""
+    from demcal.errors import SimulationError
+    from demcal.scenes.command import read_particles
+
+    bad = tmp_path / "heap.vtu"
+    bad.write_text("garbage")
+    with pytest.raises(SimulationError, match="cannot read particle positions"):
+        read_particles(bad)
