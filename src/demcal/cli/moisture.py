@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import List, Optional
 
 import typer
 from rich.table import Table
 
-from demcal.cli.doe import _console, _echo_json, _float, _fmt, _parse_pairs, _split_names, _warn
+from demcal.cli.doe import _console, _echo_json, _float, _fmt, _parse_pairs, _warn
 from demcal.cli._paths import out_file
 from demcal.errors import InputError
 
@@ -21,7 +20,12 @@ def _fit_from_csv(data: Path, moisture_col, aor_col, models, basis):
     from demcal.moisture import MODELS, fit_moisture, read_moisture_table
 
     cm, aor, _, _ = read_moisture_table(data, moisture=moisture_col, aor=aor_col)
-    names = _split_names(models) if models else ["linear", "exponential"]
+    if models is None:
+        names = ["linear", "exponential"]
+    else:
+        names = [n.strip() for n in models.split(",") if n.strip()]
+        if not names:
+            raise InputError(f"--models {models!r}: give at least one of {', '.join(MODELS)}")
     bad = [m for m in names if m not in MODELS]
     if bad:
         raise InputError(f"unknown moisture model(s) {', '.join(bad)} (choose from {', '.join(MODELS)})")
@@ -90,11 +94,10 @@ def predict(
     from demcal.moisture import analysis_from_json, predict_aor
 
     if source.suffix.lower() == ".json":
+        from demcal.jsonio import read_json
+
         check_readable_file(source, "fit JSON file")
-        try:
-            d = json.loads(source.read_text())
-        except (json.JSONDecodeError, UnicodeDecodeError):
-            raise InputError(f"{source}: not a JSON file") from None
+        d = read_json(source, "fit JSON file")
         analysis = analysis_from_json(d, str(source))
     else:
         analysis, _, _ = _fit_from_csv(source, moisture_col, aor_col, models, basis)
