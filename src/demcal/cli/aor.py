@@ -11,6 +11,7 @@ import numpy as np
 import typer
 
 from demcal.errors import InputError
+from demcal.numlist import parse_numbers
 
 aor_app = typer.Typer(
     help="Angle of repose of heaps: from photos, profile tables or simulated particles.",
@@ -23,18 +24,7 @@ def _fmt(v, nd=2) -> str:
 
 def _ints(text: Optional[str], n: int, name: str, kind=int):
     """Parse "a,b,..." (n numbers) of an option; None stays None."""
-    if text is None:
-        return None
-    parts = [t.strip() for t in text.replace(";", ",").split(",")]
-    try:
-        vals = tuple(kind(float(t)) if kind is int and float(t).is_integer() else kind(t)
-                     for t in parts)
-    except (ValueError, OverflowError):
-        raise InputError(f"{name} must be {n} {'integers' if kind is int else 'numbers'} "
-                         f"separated by commas, got {text!r}") from None
-    if len(vals) != n:
-        raise InputError(f"{name} needs {n} comma-separated values, got {len(vals)}: {text!r}")
-    return vals
+    return None if text is None else parse_numbers(text, n, name, kind)
 
 
 @aor_app.command("image")

@@ -27,6 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from demcal.errors import InputError
+from demcal.numlist import parse_numbers
 
 __all__ = ["MAX_UPLOAD_BYTES", "MAX_PHOTOS", "OPTION_NAMES", "UploadError", "options_from_form",
            "check_header", "measure_uploads", "safe_name"]
@@ -79,16 +80,7 @@ def safe_name(name: str | None, index: int) -> str:
 
 def _numbers(text: str, n: int, name: str, kind: type) -> tuple:
     """Parse "a,b,..." (``n`` numbers) like the CLI's option parser."""
-    parts = [t.strip() for t in text.replace(";", ",").split(",")]
-    try:
-        vals = tuple(int(float(t)) if kind is int and float(t).is_integer() else kind(t)
-                     for t in parts)
-    except (ValueError, OverflowError):
-        raise InputError(f"--{name} must be {n} {'integers' if kind is int else 'numbers'} "
-                         f"separated by commas, got {text!r}") from None
-    if len(vals) != n:
-        raise InputError(f"--{name} needs {n} comma-separated values, got {len(vals)}: {text!r}")
-    return vals
+    return parse_numbers(text, n, f"--{name}", kind)
 
 
 def _float(text: str, name: str) -> float:
