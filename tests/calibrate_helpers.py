@@ -67,6 +67,7 @@ seed = 2
 [verification]
 solutions = 1
 replicates = 1
+refinements = 0
 seed = 3
 """
 
@@ -170,3 +171,59 @@ def kill_campaign_after(proc, db: Path, n_done: int = 5, timeout: float = 150.0)
         except ProcessLookupError:
             pass
         proc.wait()
+
+
+# ---------------------------------------------------------------- a known noisy surface
+# A stand-in simulator for the closed-loop tests (issue 20): no numpy, so one run is a bare
+# Python start (~30 ms). AoR = 40 + 6a + 4b + 3c + 1.5ab − 2a² − b² (a, b, c: the coded
+# values of x1, x2, x3 in [0, 1]) plus Gaussian noise of sd --noise drawn from the run's seed.
+KNOWN_SCRIPT = r'''
+import json, random, sys, time
+params, out = sys.argv[1], sys.argv[2]
+opts = dict(zip(sys.argv[3::2], sys.argv[4::2]))
+mode = opts.get("--mode", "ok")
+spec = json.load(open(params))
+p, seed = spec["parameters"], int(spec["seed"])
+if mode == "fail":
+    print("known.py: reading the mesh", file=sys.stderr)
+    print("known.py: the solver diverged at step 12 (a test failure)", file=sys.stderr)
+    sys.exit(3)
+if mode == "hang":
+    time.sleep(3600)
+if mode == "garbage":
+    open(out + "/result.json", "w").write("\x00\x01 not json at all")
+    sys.exit(0)
+if mode == "badtype":
+    open(out + "/result.json", "w").write('{"responses": [1, 2], "refused": "no"}')
+    sys.exit(0)
+a, b, c = (2 * float(p.get(k, 0.5)) - 1 for k in ("x1", "x2", "x3"))
+aor = 40 + 6 * a + 4 * b + 3 * c + 1.5 * a * b - 2 * a * a - b * b
+aor += random.Random(seed).gauss(0.0, float(opts.get("--noise", "1.0")))
+json.dump({"responses": {"angle_deg": aor}}, open(out + "/result.json", "w"))
+'''
+
+
+def known_true(x1: float, x2: float, x3: float) -> float:
+    """The noise-free AoR of :data:`KNOWN_SCRIPT` (degrees)."""
+    a, b, c = 2 * x1 - 1, 2 * x2 - 1, 2 * x3 - 1
+    return 40 + 6 * a + 4 * b + 3 * c + 1.5 * a * b - 2 * a * a - b * b
+
+
+def write_known_campaign(folder: Path, name: str = "known.toml", *, strategy: str = "study",
+                         target: float = 42.0, tolerance: float = 1.5, noise: float = 1.0,
+                         mode: str = "ok", extra: str = "", timeout_s: float = 20.0,
+                         box: tuple[float, float] = (0.0, 1.0), workers: int = 2) -> Path:
+    """A campaign of the command scene on :data:`KNOWN_SCRIPT` with 3 factors x1, x2, x3."""
+    folder = Path(folder)
+    script = folder / "known.py"
+    script.write_text(KNOWN_SCRIPT)
+    argv = ", ".join(f'"{a}"' for a in ["{python}", str(script), "{params}", "{out}",
+                                         "--noise", str(noise), "--mode", mode])
+    fac = "".join(f'\n[[factors]]\nname = "{n}"\nkey = "{n}"\nlow = {box[0]}\nhigh = {box[1]}\n'
+                  for n in ("x1", "x2", "x3"))
+    text = (f'name = "known"\nscene = "command"\nstrategy = "{strategy}"\nworkers = {workers}\n{extra}\n'
+            f'[command]\nargv = [{argv}]\nparameters = ["x1", "x2", "x3"]\nresponses = ["angle_deg"]\n'
+            f'timeout_s = {timeout_s}\n\n[target]\nangle_deg = {target}\ntolerance_deg = {tolerance}\n{fac}')
+    p = folder / name
+    p.write_text(text)
+    return p

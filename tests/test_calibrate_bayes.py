@@ -24,7 +24,10 @@ from calibrate_helpers import (PYTHON, cli_env, kill_campaign_after, surface_tru
 from demcal.calibrate.campaign import run_campaign  # noqa: E402
 from demcal.calibrate.store import RunStore  # noqa: E402
 
-BAYES = "[bayes]\nbudget = 14\nseed = {seed}\ntolerance_deg = 0.5\n"
+# the single-rerun verification these tests were written for (the closed-loop defaults,
+# 3 replicates and a replicated start point, are tested in test_calibrate_closed_loop.py)
+ONE_RERUN = "noise_replicates = 0\n[verification]\nreplicates = 1\n"
+BAYES = "[bayes]\nbudget = 14\nseed = {seed}\ntolerance_deg = 0.5\n" + ONE_RERUN
 
 
 def _science(cal: dict) -> dict:
@@ -95,7 +98,7 @@ def test_several_targets_at_two_conditions(tmp_path):
                '[[targets]]\nname = "high_mu_s"\nangle_deg = 42.5\nset = ["mu_s=1.0"]\n'
                '[[targets]]\nname = "hd"\nresponse = "height_diameter_deg"\nangle_deg = 33.2\n'
                'tolerance_deg = 1.0\nset = ["mu_s=0.2"]\n')
-    p = write_surface_campaign(tmp_path, targets=targets, extra="[bayes]\nbudget = 30\nseed = 2\n")
+    p = write_surface_campaign(tmp_path, targets=targets, extra="[bayes]\nbudget = 30\nseed = 2\n" + ONE_RERUN)
     res = run_campaign(p, tmp_path / "out", progress=False, write_report=False)
     cal = json.loads((tmp_path / "out" / "calibration.json").read_text())
     assert cal["runs_used"] % 2 == 0 and cal["runs_used"] == 2 * len(cal["bayes"]["runs"])

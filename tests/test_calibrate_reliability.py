@@ -185,3 +185,36 @@ def test_ctrl_c_stops_the_campaign_and_its_workers(tmp_path):
         assert group_processes(proc.pid) == []
     finally:
         _kill_group(proc)
+
+
+@pytest.mark.parametrize("address", ["tls://127.0.0.1:8786", "ucx://127.0.0.1:8786", "ws://127.0.0.1:8786"])
+def test_a_scheduler_scheme_dask_cannot_use_here_is_one_line(tmp_path, address):
+    """Issue 26: tls://, ucx:// and ws:// gave tracebacks; now one line, nothing created."""
+    p = write_surface_campaign(tmp_path)
+    r = _calibrate(p, tmp_path / "o", "--scheduler", address)
+    _one_line_error(r, f"the {address.split(':')[0]}:// scheme is not supported here")
+    assert not (tmp_path / "o").exists()
+
+
+def test_workers_are_capped_by_cores_and_memory():
+    from demcal.calibrate.runner import WORKER_BYTES, _default_workers, capped_workers
+    from demcal.resources import memory_limit
+
+    n, note = capped_workers(4096)
+    assert n == min(_default_workers(), max(1, memory_limit() // WORKER_BYTES)) and n < 4096
+    assert note.startswith(f"workers = 4096 capped at {n}")
+    assert capped_workers(1) == (1, None)
+
+
+def test_a_configuration_refused_with_out_existing_leaves_nothing(tmp_path):
+    """Issue 26: a Bayesian budget below the runs of one point (3 target conditions, budget
+    2) was refused after the lock and campaign.toml were made; the folder is left as it was."""
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "mine.txt").write_text("the user's file\n")
+    targets = "".join(f'[[targets]]\nname = "t{i}"\nangle_deg = 42.0\nset = ["mu_s={v}"]\n'
+                      for i, v in enumerate((0.2, 0.6, 1.0)))
+    p = write_surface_campaign(tmp_path, targets=targets, extra="[bayes]\nbudget = 2\n")
+    r = _calibrate(p, out)
+    _one_line_error(r, "bayes.budget 2 is below the 3 runs one point costs")
+    assert sorted(x.name for x in out.iterdir()) == ["mine.txt"]

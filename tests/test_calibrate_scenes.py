@@ -65,7 +65,7 @@ def study(tmp_path_factory):
     d = tmp_path_factory.mktemp("study")
     p = write_surface_campaign(d, strategy="study", factors=("mu_r", "gamma", "mu_s"),
                                extra="alpha = 0.1\n[response_surface]\nfactors = [\"mu_r\", \"gamma\", \"mu_s\"]\n"
-                                     "[verification]\nsolutions = 1\n")
+                                     "[verification]\nsolutions = 1\nreplicates = 1\nrefinements = 0\n")
     return run_campaign(p, d / "out", progress=False), d / "out"
 
 
@@ -197,7 +197,8 @@ def test_campaign_goes_on_past_failing_and_hanging_runs(tmp_path):
     """Runs above mu_r 0.17 hang (timeout 4 s); the Bayesian campaign records them as failed
     with the reason and still reaches the target."""
     p = write_surface_campaign(tmp_path, args=("--mode", "hang", "--misbehave-above", "0.17"),
-                               timeout_s=4.0, extra="[bayes]\nbudget = 16\nseed = 3\ninitial = 6\n")
+                               timeout_s=4.0, extra="[bayes]\nbudget = 16\nseed = 3\ninitial = 6\nnoise_replicates = 0\n"
+                                     "[verification]\nreplicates = 1\n")
     res = run_campaign(p, tmp_path / "out", progress=False)
     cal = json.loads((tmp_path / "out" / "calibration.json").read_text())
     failed = [r for r in cal["refused_runs"] if "timed out" in r["reason"]]

@@ -15,10 +15,15 @@
    predicted misfit of the points run so far (Jones et al. 1998, J. Global Optim. 13:455,
    applied to |f − t| instead of f). A batch is filled by the "kriging believer" heuristic
    (Ginsbourger et al. 2010): the GP is told its own prediction at each chosen point.
-4. A run within every tolerance (D ≤ 1) is *verified*: the next round reruns its factors
-   with a fresh seed. The campaign stops when a verification run is within tolerance too,
-   or when ``budget`` runs (verification included) are spent.
-5. The posterior set: factor combinations x of the box whose latent responses are within
+4. The noise: the first start point is run ``bayes.noise_replicates`` more times (own
+   seeds), and every verification adds its replicates; their pooled sd is ``noise``
+   (:mod:`demcal.calibrate.verdict`).
+5. Verification: when the surrogate predicts a point already run within every tolerance
+   (its smallest predicted misfit D ≤ 1), the next round reruns it
+   ``verification.replicates`` times with fresh seeds. It is verified when the mean of those
+   runs is within every tolerance; then the campaign stops. Otherwise the runs join the
+   data and the search goes on, until ``budget`` runs (verification included) are spent.
+6. The posterior set: factor combinations x of the box whose latent responses are within
    tolerance of every target, weighted by the GP's probability of that,
 
        p(x) = Π_j [Φ((t_j + tol_j − μ_j(x)) / σ_j(x)) − Φ((t_j − tol_j − μ_j(x)) / σ_j(x))],
@@ -39,6 +44,10 @@ import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from demcal.calibrate.context import CampaignResult, Context
+from demcal.calibrate.runs import is_heap, response_of, run_specs, run_specs_batch, why_missing
+from demcal.calibrate.verdict import next_step_for, noise_warning, pooled_noise, verify
 
 N_CANDIDATES_LOG2 = 11          # 2048 Sobol candidates per slot search
 N_LOCAL = 64                    # local candidates around each of the best points
@@ -192,17 +201,12 @@ def fit_gps(points: list[BayesPoint], n_targets: int, seed: int) -> list[TargetG
 
 def propose(points: list[BayesPoint], targets: list[dict], d: int, n: int, round_: int, seed: int,
             initial: int) -> list[tuple[np.ndarray, str, int | None]]:
-    """The next ``n`` points (unit box) as (x, kind, verifies): deterministic in its inputs."""
+    """The next ``n`` points (unit box) as (x, kind, verifies): the Latin-hypercube start in
+    round 0, else the acquisition's choice; deterministic in its inputs."""
     if round_ == 0:
         return [(x, "initial", None) for x in _qmc("lhs", d, [seed, 0]).random(min(initial, n) if n else 0)]
     out: list[tuple[np.ndarray, str, int | None]] = []
-    verified = {p.verifies for p in points if p.verifies is not None}
-    hits = [p for p in points if p.kind != "verification" and p.index not in verified
-            and math.isfinite(p.misfit(targets)) and p.misfit(targets) <= 1.0]
-    if hits and n:
-        h = min(hits, key=lambda p: (p.misfit(targets), p.index))
-        out.append((h.x.copy(), "verification", h.index))
-    slots = n - len(out)
+    slots = n
     if slots <= 0:
         return out
     gps = fit_gps(points, len(targets), seed)
@@ -249,10 +253,43 @@ def _json_float(v: float) -> float:
     return float(json.loads(json.dumps(v))) if math.isfinite(v) else math.nan
 
 
-def run_bayes(ctx, res) -> BayesOutcome:
-    """Run (or resume) the Bayesian strategy of ``ctx.cfg``; fills ``res`` and returns the outcome."""
-    from demcal.calibrate.campaign import _is_heap, response_of, run_specs, run_specs_batch, why_missing
+def bayes_noise(points: list[BayesPoint], n_targets: int) -> dict:
+    """The pooled sd of every group of runs at the same factors (the start point's noise
+    replicates, each verification with the point it verifies), each run with its own seed."""
+    groups: dict[tuple, list[BayesPoint]] = {}
+    for p in points:
+        groups.setdefault(tuple(np.round(p.x, 12)), []).append(p)
+    reps = [[p.responses[j] for p in g] for g in groups.values() if len(g) > 1 for j in range(n_targets)]
+    return pooled_noise(reps, "repeated points (the start point's replicates and the verifications)")
 
+
+def _candidate(points: list[BayesPoint], targets: list[dict], gps, tried: set[int]) -> BayesPoint | None:
+    """The point to verify next: among the points run (not verifications, not tried yet), the
+    one of smallest predicted misfit, when that is within every tolerance (D ≤ 1); without a
+    surrogate, the run of smallest measured misfit within every tolerance."""
+    pool = [p for p in points if p.kind != "verification" and p.index not in tried
+            and math.isfinite(p.misfit(targets))]
+    if not pool:
+        return None
+    if gps is not None:
+        pred = _predicted_misfit(gps, np.array([p.x for p in pool]), targets)
+        i = int(np.argmin(pred))
+        return pool[i] if pred[i] <= 1.0 else None
+    best = min(pool, key=lambda p: (p.misfit(targets), p.index))
+    return best if best.misfit(targets) <= 1.0 else None
+
+
+def _verification_record(cand: BayesPoint, group: list[BayesPoint], targets: list[dict],
+                         noise: dict, round_: int) -> dict:
+    per = {t["name"]: verify([p.responses[j] for p in group], t, t["tolerance_deg"], noise)
+           for j, t in enumerate(targets)}
+    return {"round": round_, "kind": "verification", "candidate": cand.index, "factors": dict(cand.values),
+            "runs": [p.index for p in group], "verification": per,
+            "verified": all(v["verified"] for v in per.values())}
+
+
+def run_bayes(ctx: Context, res: CampaignResult) -> BayesOutcome:
+    """Run (or resume) the Bayesian strategy of ``ctx.cfg``; fills ``res`` and returns the outcome."""
     cfg, b = ctx.cfg, ctx.cfg.bayes
     targets = res.targets
     names = [f.name for f in cfg.factors]
@@ -266,18 +303,33 @@ def run_bayes(ctx, res) -> BayesOutcome:
 
         raise InputError(f"bayes.budget {b.budget} is below the {per_point} runs one point costs "
                          "(one per target condition)")
+    replicates = cfg.verification.replicates
     batch = b.batch or getattr(ctx.executor, "workers", None) or cfg.workers or 1
     initial = b.initial or max(d + 2, batch)
     points: list[BayesPoint] = []
     bookkeeping = {"reused": 0, "ran": 0, "failed": 0, "wall_time_s": 0.0}
     stop_reason = "budget spent"
+    verifications: list[dict] = []
+    tried: set[int] = set()
     round_ = 0
+    warned = False
     while True:
-        used = len(points) * per_point
-        n = min(batch if round_ else initial, (b.budget - used) // per_point)
-        if n <= 0:
+        left = (b.budget - len(points) * per_point) // per_point
+        if left <= 0:
             break
-        props = propose(points, targets, d, n, round_, b.seed, initial)
+        if round_ == 0:
+            props = propose(points, targets, d, min(initial, left), 0, b.seed, initial)
+            if props:
+                extra = min(b.noise_replicates, left - len(props))
+                props += [(props[0][0].copy(), "replicate", 0) for _ in range(max(extra, 0))]
+        else:
+            gps = fit_gps(points, len(targets), b.seed)
+            cand = _candidate(points, targets, gps, tried)
+            if cand is not None:
+                tried.add(cand.index)
+                props = [(cand.x.copy(), "verification", cand.index) for _ in range(min(replicates, left))]
+            else:
+                props = propose(points, targets, d, min(batch, left), round_, b.seed, initial)
         if not props:
             break
         new = []
@@ -287,10 +339,12 @@ def run_bayes(ctx, res) -> BayesOutcome:
             values = {nm: float(lo + xi * (hi - lo)) for nm, xi, lo, hi in zip(names, x, lows, highs)}
             new.append(BayesPoint(index=i, round=round_, kind=kind, x=np.asarray(x, dtype=float),
                                   values=values, seed=seed, verifies=verifies))
+        stage = f"bayes round {round_}"
+        ctx.event("stage", stage=stage, round=round_)
         specs = []
         for c in conds:
-            specs += run_specs(ctx, [p.values for p in new], [p.seed for p in new], f"bayes round {round_}", c)
-        outcome = run_specs_batch(ctx, specs, f"bayes round {round_}")
+            specs += run_specs(ctx, [p.values for p in new], [p.seed for p in new], stage, c)
+        outcome = run_specs_batch(ctx, specs, stage)
         for k in ("reused", "ran", "failed", "wall_time_s"):
             bookkeeping[k] += getattr(outcome, k)
         m = len(new)
@@ -298,19 +352,38 @@ def run_bayes(ctx, res) -> BayesOutcome:
             p.keys = [outcome.keys[c * m + j] for c in range(per_point)]
             for t, c in zip(targets, cond_of):
                 s, e = outcome.results[c * m + j], outcome.errors[c * m + j]
-                v = response_of(s, t["response"]) if _is_heap(s, cfg.min_heap_fraction) else math.nan
+                v = response_of(s, t["response"]) if is_heap(s, cfg.min_heap_fraction) else math.nan
                 p.responses.append(_json_float(v))
                 p.reasons.append(why_missing(s, e, t["response"], cfg.min_heap_fraction))
         points += new
+        noise = bayes_noise(points, len(targets))
+        if not warned and noise["dof"]:
+            warned = True
+            for t in targets:
+                w = noise_warning(noise, replicates, t["tolerance_deg"])
+                if w and w not in res.warnings:
+                    res.warnings.append(w)
+                    ctx.event("warning", line=w)
+        if new[0].kind == "verification":
+            cand = points[new[0].verifies]
+            rec = _verification_record(cand, new, targets, noise, round_)
+            verifications.append(rec)
+            ctx.event("batch", stage=stage, round=round_, best={**cand.values})
+            if rec["verified"]:
+                stop_reason = "verified within tolerance"
+                round_ += 1
+                break
         round_ += 1
-        done = [p for p in new if p.kind == "verification" and p.misfit(targets) <= 1.0]
-        if done:
-            stop_reason = "verified within tolerance"
-            break
 
+    res.noise = bayes_noise(points, len(targets))
+    for rec in verifications:   # the final noise for every interval
+        cand = points[rec["candidate"]]
+        rec.update(_verification_record(cand, [points[i] for i in rec["runs"]], targets, res.noise, rec["round"]))
+    res.rounds = verifications
     gps = fit_gps(points, len(targets), b.seed)
-    best, verified = _best(points, targets, gps)
+    best, verified = _best(points, targets, gps, verifications)
     post_unit, frac = np.empty((0, d)), 0.0
+    reach = None
     if gps is not None:
         P = _qmc("sobol", d, [b.seed, 5]).random(2**N_POSTERIOR_LOG2)
         p = within_probability(gps, P, targets)
@@ -318,10 +391,11 @@ def run_bayes(ctx, res) -> BayesOutcome:
         keep = u < p
         frac = float(keep.mean())
         post_unit = P[keep][: b.posterior_samples]
+        reach = [(float(np.min(mu)), float(np.max(mu))) for mu in (g.predict(P)[0] for g in gps)]
     posterior = [{nm: float(lo + xi * (hi - lo)) for nm, xi, lo, hi in zip(names, x, lows, highs)}
                  for x in post_unit]
     if not verified:
-        res.notes.append(f"bayes: no verified run within tolerance after {len(points) * per_point} runs "
+        res.notes.append(f"bayes: no verified point within tolerance after {len(points) * per_point} runs "
                          f"(budget {b.budget}); best is the point of smallest predicted misfit")
     if gps is None:
         res.notes.append("bayes: fewer than 3 runs gave a response for some target: no surrogate, no posterior")
@@ -335,6 +409,7 @@ def run_bayes(ctx, res) -> BayesOutcome:
                 res.refused.append({"stage": f"bayes round {p.round}", "run_key": p.keys[cond_of[j]][:16],
                                     "seed": p.seed, **p.values, "target": t["name"], "reason": p.reasons[j],
                                     "image": str(img.relative_to(ctx.out)) if img.is_file() else None})
+    res.verdict = bayes_verdict(best, verified, verifications, targets, reach, len(points) * per_point, b.budget)
     return BayesOutcome(points=points, targets=targets, factor_names=names, lows=lows, highs=highs,
                         best=best, verified=verified, stop_reason=stop_reason if verified else "budget spent",
                         posterior=posterior, posterior_unit=post_unit, posterior_fraction=frac,
@@ -342,12 +417,51 @@ def run_bayes(ctx, res) -> BayesOutcome:
                         runs_used=len(points) * per_point, bookkeeping=bookkeeping)
 
 
-def _best(points: list[BayesPoint], targets: list[dict], gps) -> tuple[dict | None, bool]:
-    """The verified point (mean of its runs), else the run point of smallest predicted misfit."""
-    ver = [p for p in points if p.kind == "verification" and p.misfit(targets) <= 1.0]
+def bayes_verdict(best: dict | None, verified: bool, verifications: list[dict], targets: list[dict],
+                  reach, runs: int, budget: int) -> dict:
+    """``verdict``, ``verdict_reason``, ``next_step`` of a Bayesian campaign."""
+    if verified:
+        rec = next(r for r in verifications if r["verified"])
+        parts = []
+        for t in targets:
+            v = rec["verification"][t["name"]]
+            ci = v["ci_deg"]
+            parts.append(f"{t['name']}: mean of {v['n']} runs {v['mean_deg']:.2f}° ({v['error_deg']:+.2f}°, "
+                         f"tolerance ±{t['tolerance_deg']:g}°"
+                         + (f", 95 % interval {ci[0]:.2f}–{ci[1]:.2f}°)" if ci else ")"))
+        return {"verdict": "verified", "verdict_reason": f"point {rec['candidate']} verified: " + "; ".join(parts),
+                "next_step": "use the calibrated parameters"}
+    for j, t in enumerate(targets):
+        if reach is not None:
+            lo, hi = reach[j]
+            if not (lo - t["tolerance_deg"] <= t["angle_deg"] <= hi + t["tolerance_deg"]):
+                return {"verdict": "not_verified",
+                        "verdict_reason": (f"{t['name']}: the target {t['angle_deg']:.2f}° lies outside the range "
+                                           f"the surrogate predicts over the factor box ({lo:.2f}–{hi:.2f}°)"),
+                        "next_step": "widen the factor box: the target is out of reach of these ranges"}
+    if not verifications:
+        return {"verdict": "not_verified",
+                "verdict_reason": f"no point was predicted within tolerance in {runs} runs (budget {budget})",
+                "next_step": "raise bayes.budget, or narrow the factor box around the posterior set"}
+    last = verifications[-1]
+    worst = max(targets, key=lambda t: abs(last["verification"][t["name"]]["error_deg"] or 0) / t["tolerance_deg"])
+    reason, step = next_step_for(last["verification"][worst["name"]], worst, worst["tolerance_deg"], reach=None,
+                                 budget_note=f"; budget spent ({runs} of {budget} runs)")
+    if step.startswith("refine"):
+        step = "raise bayes.budget for more rounds, or narrow the factor box around the posterior set"
+    return {"verdict": "not_verified", "verdict_reason": reason, "next_step": step}
+
+
+def _best(points: list[BayesPoint], targets: list[dict], gps,
+          verifications: list[dict]) -> tuple[dict | None, bool]:
+    """The verified point (the mean of its verification runs), else the point of smallest
+    predicted misfit (the mean of its verification runs when it has any, else of its runs)."""
+    ver = [r for r in verifications if r["verified"]]
     if ver:
-        v = ver[0]
-        group = [points[v.verifies], v]
+        rec = ver[0]
+        v = points[rec["candidate"]]
+        group = [points[i] for i in rec["runs"]]
+        runs = [v.index] + rec["runs"]
         verified = True
     else:
         ok = [p for p in points if math.isfinite(p.misfit(targets))]
@@ -358,7 +472,11 @@ def _best(points: list[BayesPoint], targets: list[dict], gps) -> tuple[dict | No
             v = ok[int(np.argmin(pred))]
         else:
             v = min(ok, key=lambda p: p.misfit(targets))
-        group = [p for p in points if np.array_equal(p.x, v.x)]
+        if v.kind == "verification":
+            v = points[v.verifies]
+        vers = [p for p in points if p.verifies == v.index and p.kind == "verification"]
+        group = vers or [p for p in points if np.array_equal(p.x, v.x)]
+        runs = [v.index] + [p.index for p in vers] if vers else [p.index for p in group]
         verified = False
     resp, err = {}, {}
     for j, t in enumerate(targets):
@@ -367,7 +485,7 @@ def _best(points: list[BayesPoint], targets: list[dict], gps) -> tuple[dict | No
         resp[t["name"]] = mean
         err[t["name"]] = mean - t["angle_deg"]
     return {"factors": dict(v.values), "response": resp, "error": err,
-            "runs": [p.index for p in group], "verified": verified,
+            "runs": runs, "verified": verified,
             "response_name": {t["name"]: t["response"] for t in targets}}, verified
 
 
@@ -389,3 +507,26 @@ def bayes_record(o: BayesOutcome) -> dict:
             "bayes": {"verified": o.verified, "stop_reason": o.stop_reason, "runs": runs,
                       "posterior_fraction_of_box": o.posterior_fraction,
                       "posterior_quantiles": q, "gp_kernels": o.gp_kernels}}
+
+
+class BayesStrategy:
+    """The sequential Bayesian design as a :class:`~demcal.calibrate.strategy.Strategy`."""
+
+    name = "bayes"
+
+    def check(self, cfg, targets: list[dict]) -> None:
+        """Before anything is created: the budget pays for at least one point."""
+        per_point = len(_conditions(targets)[0])
+        if cfg.bayes.budget < per_point:
+            from demcal.errors import InputError
+
+            raise InputError(f"bayes.budget {cfg.bayes.budget} is below the {per_point} runs one point "
+                             "costs (one per target condition)")
+
+    def run(self, ctx: Context, res: CampaignResult) -> dict:
+        res.bayes = run_bayes(ctx, res)
+        res.runs = dict(res.bayes.bookkeeping)
+        return bayes_record(res.bayes)
+
+
+STRATEGY = BayesStrategy()

@@ -96,6 +96,8 @@ def write_report(res) -> Path:
     sections: list[str] = []
     figs: list[tuple[str, str]] = []
 
+    cal = res.calibration or {}
+    sections.append(verdict_banner(cal))
     t = res.target
     tgt = f"{t['angle_deg']:.2f}°" + (f" ± {t['sd_deg']:.2f}° (sd)" if t.get("sd_deg") else "")
     src = {"given": "given in the campaign file", "photos": f"mean of {len(t.get('photos', []))} photos",
@@ -164,7 +166,10 @@ def write_report(res) -> Path:
             rows.append({"rank": s["rank"], **{n: s["factors"][n] for n in s["varied"]},
                          "desirability": s["desirability"], "predicted_deg": s["predicted_deg"],
                          "verified_deg": s["verified_deg"], "verified_sd_deg": s["verified_sd_deg"],
-                         "error_deg": s["error_deg"]})
+                         "ci_low_deg": (s.get("ci_deg") or [None, None])[0],
+                         "ci_high_deg": (s.get("ci_deg") or [None, None])[1],
+                         "runs": len(s.get("verified_runs") or []),
+                         "error_deg": s["error_deg"], "verified": s.get("verified")})
         sol = pd.DataFrame(rows)
         sol.to_csv(out / "solutions.csv", index=False)
         held = {k: v for k, v in res.solutions[0]["factors"].items() if k not in res.solutions[0]["varied"]}
@@ -178,6 +183,12 @@ def write_report(res) -> Path:
             write_csv(res.verification, out / "verification.csv")
             sections.append("<details><summary>verification runs</summary>"
                             + _table_html(res.verification) + "</details>")
+
+    sections.append(noise_section(cal))
+    if res.rounds and cfg.strategy == "study":
+        rounds_plot(res, out / "rounds.png")
+        figs.append(("rounds.png", "Verification rounds"))
+        sections.append(rounds_section(res))
 
     if res.refused:
         pd.DataFrame(res.refused).to_csv(out / "refused_runs.csv", index=False)
@@ -211,6 +222,10 @@ td, th {{ border: 1px solid #ccc; padding: 2px 6px; text-align: right; }}
 th {{ background: #f0f0f0; }}
 img {{ max-width: 100%; vertical-align: top; }}
 code {{ font-size: 12px; }}
+.verdict {{ padding: 0.8em 1em; border-radius: 6px; font-size: 16px; margin: 1em 0; }}
+.verdict.verified {{ background: #e3f5e1; border: 2px solid #2e7d32; }}
+.verdict.not_verified {{ background: #fff4e0; border: 2px solid #ef6c00; }}
+.verdict.failed {{ background: #fde7e7; border: 2px solid #c62828; }}
 </style></head><body>
 <h1>Calibration campaign: {html.escape(cfg.name)}</h1>
 {''.join(sections)}
@@ -223,6 +238,85 @@ code {{ font-size: 12px; }}
     tmp.write_text(page)
     tmp.replace(path)
     write_json(out / "figures.json", [f for f, _ in figs], indent=None)
+    return path
+
+
+VERDICT_WORDS = {"verified": "Verified", "not_verified": "Not verified", "failed": "Failed"}
+
+
+def verdict_banner(cal: dict) -> str:
+    """The banner atop the report: the verdict, its reason and the next step."""
+    v = cal.get("verdict")
+    if v is None:
+        return ""
+    fail = cal.get("failure") or {}
+    tail = (f"<pre>{html.escape(fail['stderr_tail'])}</pre>" if fail.get("stderr_tail") else "")
+    return (f'<div class="verdict {html.escape(v)}"><b>{VERDICT_WORDS.get(v, html.escape(v))}</b>: '
+            f"{html.escape(str(cal.get('verdict_reason') or ''))}<br>Next step: "
+            f"{html.escape(str(cal.get('next_step') or ''))}{tail}</div>")
+
+
+def noise_section(cal: dict) -> str:
+    """The measured noise of the response (pooled sd of the replicates)."""
+    n = cal.get("noise") or {}
+    if not n:
+        return ""
+    if n.get("sd") is None:
+        body = "not measured: no replicated runs (add centre points or verification replicates)."
+    else:
+        body = (f"sd {n['sd']:.3g}° with {n['dof']} degrees of freedom, pooled over {n['groups']} "
+                f"groups of replicate runs ({n['runs']} runs: {html.escape(n['source'])}). The response "
+                "surface's pure error and every verification interval use it.")
+    warn = "".join(f"<li>{html.escape(w)}</li>" for w in cal.get("warnings") or [])
+    return f"<h2>Noise of the response</h2><p>{body}</p>" + (f"<ul>{warn}</ul>" if warn else "")
+
+
+def rounds_section(res) -> str:
+    """One row per verification round of the study (initial, refinements)."""
+    rows = []
+    for r in res.rounds:
+        for s in r["solutions"]:
+            v = s["verification"]
+            rows.append({"round": r["round"], "kind": r["kind"], "design_runs": r["design_runs"],
+                         "model_runs": r["model"]["runs"], "R²": r["model"]["r_squared"],
+                         "solution": s["rank"], "predicted_deg": s["predicted_deg"],
+                         "mean_deg": v["mean_deg"], "ci_low_deg": (v["ci_deg"] or [None, None])[0],
+                         "ci_high_deg": (v["ci_deg"] or [None, None])[1], "n": v["n"],
+                         "verified": v["verified"],
+                         "box": "; ".join(f"{k} {a:.4g}–{b:.4g}" for k, (a, b) in (r["box"] or {}).items())})
+    return ("<h2>Rounds: verification and refinement</h2><p>Each round verifies the optimizer's "
+            "solutions with replicated runs; when none is verified, the verification runs join the "
+            "data, a local design is run in a box shrunk around the best solution, and the surface is "
+            "refitted and re-optimized.</p>" + _table_html(pd.DataFrame(rows))
+            + '<p><img src="rounds.png"></p>')
+
+
+def rounds_plot(res, path: Path) -> Path:
+    """Each round's verified means with their 95 % intervals against the target band."""
+    fig = Figure(figsize=(6, 4), layout="constrained")
+    ax = fig.add_subplot()
+    tgt, tol = res.target["angle_deg"], res.target["tolerance_deg"]
+    ax.axhspan(tgt - tol, tgt + tol, color="tab:green", alpha=0.15, label=f"target ± {tol:g}°")
+    ax.axhline(tgt, color="tab:green", lw=1)
+    for r in res.rounds:
+        k = len(r["solutions"])
+        for j, s in enumerate(r["solutions"]):
+            v = s["verification"]
+            if v["mean_deg"] is None:
+                continue
+            x = r["round"] + (j - (k - 1) / 2) * 0.08
+            err = None
+            if v["ci_deg"]:
+                err = [[v["mean_deg"] - v["ci_deg"][0]], [v["ci_deg"][1] - v["mean_deg"]]]
+            ax.errorbar([x], [v["mean_deg"]], yerr=err, fmt="o", capsize=4,
+                        color="tab:green" if v["verified"] else "tab:red")
+            ax.plot([x], [s["predicted_deg"]], "x", color="gray")
+    ax.set_xticks([r["round"] for r in res.rounds])
+    ax.set_xlabel("round (0: first verification; then refinements)")
+    ax.set_ylabel("verified mean AoR, ° (95 % CI); x: predicted")
+    ax.legend(fontsize=8)
+    ax.set_title("Calibration rounds")
+    fig.savefig(path, dpi=110)
     return path
 
 
@@ -271,7 +365,8 @@ def convergence_plot(o, path: Path) -> Path:
     """Each run's misfit D = max |response − target| / tolerance, in run order."""
     fig = Figure(figsize=(6, 3.5), layout="constrained")
     ax = fig.add_subplot()
-    colors = {"initial": "tab:gray", "acquisition": "tab:blue", "verification": "tab:red"}
+    colors = {"initial": "tab:gray", "replicate": "tab:olive", "acquisition": "tab:blue",
+              "verification": "tab:red"}
     for kind, c in colors.items():
         pts = [(p.index + 1, p.misfit(o.targets)) for p in o.points if p.kind == kind]
         if pts:
@@ -317,4 +412,21 @@ def bayes_section(res, figs: list) -> str:
             "With one AoR and several factors it is a band, not a point: every combination in it "
             "reproduces the target as well as the runs can tell.</p>"
             '<p><img src="posterior.png"> <img src="convergence.png"></p>'
+            + _bayes_verifications(res)
             + "<details><summary>all runs</summary>" + _table_html(table) + "</details>")
+
+
+def _bayes_verifications(res) -> str:
+    rows = []
+    for r in res.rounds:
+        for name, v in r["verification"].items():
+            rows.append({"point": r["candidate"], "round": r["round"], "target": name, "n": v["n"],
+                         "mean_deg": v["mean_deg"], "sd_deg": v["sd_deg"],
+                         "ci_low_deg": (v["ci_deg"] or [None, None])[0],
+                         "ci_high_deg": (v["ci_deg"] or [None, None])[1], "error_deg": v["error_deg"],
+                         "verified": v["verified"]})
+    if not rows:
+        return "<p>No point was predicted within tolerance, so none was verified.</p>"
+    return ("<h3>Replicated verifications</h3><p>Each point the surrogate predicts within every "
+            "tolerance is rerun with its own seeds; it is verified when the mean is within the "
+            "tolerance (95 % interval beside it).</p>" + _table_html(pd.DataFrame(rows)))

@@ -84,10 +84,22 @@ def run_one(scene: str, config: dict, out_dir: str) -> dict:
 
     Also usable on a Dask worker (the repose scene sets its numba thread count per call).
     """
+    from demcal.errors import DemcalError, SimulationError
     from demcal.scenes.base import get_scene
 
     t0 = time.perf_counter()
-    summary = get_scene(scene).run(config, out_dir)
+    try:
+        summary = get_scene(scene).run(config, out_dir)
+    except (DemcalError, KeyboardInterrupt):
+        raise
+    except SystemExit as exc:   # a reader that calls sys.exit (meshio on a garbage VTU): this run failed
+        raise SimulationError(f"the run's reader gave up (SystemExit: {str(exc.code)[:200]})") from None
+    except RecursionError:
+        raise SimulationError("the run's output is nested too deeply to read (RecursionError)") from None
+    except Exception as exc:   # noqa: BLE001 - anything one run raises is that run's failure
+        raise SimulationError(_short_error(exc)[:400]) from None
+    if not isinstance(summary, dict):
+        raise SimulationError(f"the scene returned {type(summary).__name__}, not a summary")
     summary.setdefault("wall_time_s", time.perf_counter() - t0)
     return summary
 
@@ -97,6 +109,26 @@ def _default_workers() -> int:
         return max(1, len(os.sched_getaffinity(0)))
     except AttributeError:  # pragma: no cover - not Linux
         return max(1, os.cpu_count() or 1)
+
+
+#: memory of one worker process with the engine loaded (measured: ~370 MB resident)
+WORKER_BYTES = 400 * 2**20
+
+
+def capped_workers(requested: int | None) -> tuple[int, str | None]:
+    """The local worker count: ``requested`` (default: one per core), capped by the cores
+    this process may use and by the memory :func:`demcal.resources.memory_limit` allows at
+    :data:`WORKER_BYTES` a worker; returns it and a note when it was capped."""
+    from demcal.resources import format_bytes, memory_limit
+
+    cores = _default_workers()
+    by_memory = max(1, int(memory_limit() // WORKER_BYTES))
+    n = min(requested or cores, cores, by_memory)
+    if requested is None or n >= requested:
+        return n, None
+    why = (f"{cores} cores" if n == cores else
+           f"{format_bytes(memory_limit())} of memory at {format_bytes(WORKER_BYTES)} a worker")
+    return n, f"workers = {requested} capped at {n} ({why})"
 
 
 def run_batch(specs: Sequence[RunSpec], store: RunStore, runs_dir: str | Path, *,
@@ -202,9 +234,14 @@ def _finish(fut, k: str, n: int, record, bar, task) -> None:
     (recorded as failed; the campaign goes on). Anything else propagates."""
     from demcal.errors import DemcalError
 
+    from concurrent.futures.process import BrokenProcessPool
+
     try:
         summary = fut.result()
-    except (DemcalError, FloatingPointError, ValueError, ArithmeticError) as exc:
+    except BrokenProcessPool:
+        raise
+    except (DemcalError, FloatingPointError, ValueError, ArithmeticError, SystemExit, RecursionError,
+            TypeError, KeyError, AttributeError, OSError) as exc:
         record(k, None, _short_error(exc))
         summary = None
     else:
@@ -236,7 +273,7 @@ class LocalExecutor(Executor):
     """
 
     def __init__(self, workers: int | None = None):
-        self.workers = workers or _default_workers()
+        self.workers, self.note = capped_workers(workers)
         self._pool = None
 
     def _ensure(self):
@@ -337,7 +374,9 @@ def probe_dask_scheduler(address: str, timeout: float = 10.0) -> None:
 
     where = address.split("://", 1)[1] if "://" in address else address
     if "://" in address and not address.startswith("tcp://"):
-        return
+        scheme = address.split("://", 1)[0]
+        raise InputError(f"--scheduler {address}: the {scheme}:// scheme is not supported here "
+                         "(give tcp://HOST:PORT)")
     host, sep, port = where.rpartition(":")
     if not sep or not port.isdigit():
         raise InputError(f"--scheduler {address}: expected tcp://HOST:PORT")
@@ -379,5 +418,5 @@ def _dask_client(address: str, timeout: float = 10.0):
     probe_dask_scheduler(address, timeout)
     try:
         return Client(address, timeout=f"{timeout}s")
-    except (OSError, TimeoutError, ValueError) as exc:
+    except Exception as exc:   # noqa: BLE001 - a fake handshake, a protocol error: one line
         raise InputError(f"cannot reach the Dask scheduler at {address}: {_short_error(exc)}") from None

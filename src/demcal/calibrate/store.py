@@ -171,6 +171,19 @@ class RunStore:
              code_version or "", result, error, out_dir, now, now, wall),
         )
 
+    def forget_failed(self) -> int:
+        """Delete the ``failed`` rows (a campaign stopped because its simulator failed: once
+        the simulator is fixed, the same command retries those runs); returns how many."""
+        con = self._con
+        con.execute("BEGIN IMMEDIATE")
+        try:
+            n = con.execute("DELETE FROM runs WHERE status = 'failed'").rowcount
+            con.execute("COMMIT")
+        except BaseException:
+            con.execute("ROLLBACK")
+            raise
+        return n
+
     # ------------------------------------------------------------------ reads
     def get(self, key: str) -> RunRecord | None:
         row = self._con.execute("SELECT * FROM runs WHERE key = ?", (key,)).fetchone()

@@ -15,8 +15,9 @@ def calibrate(
     json_out: bool = typer.Option(False, "--json", help="Print calibration.json on stdout."),
 ) -> None:
     """Run (or resume) a calibration campaign: target AoR → the study's pipeline (screening →
-    Box-Behnken → response surface → optimizer → verification) or a sequential Bayesian
-    design → report."""
+    Box-Behnken → response surface → optimizer → replicated verification → refinement rounds)
+    or a sequential Bayesian design → report. The last line is the verdict; exit 0 verified,
+    1 completed but not verified, 2 bad input or a simulator that could not run."""
     from demcal.calibrate.bond import bond_number_lines
     from demcal.calibrate.campaign import run_campaign
     from demcal.cli._paths import out_dir
@@ -28,8 +29,12 @@ def calibrate(
         for line in bond_number_lines(cfg, here):
             typer.echo(line, err=True)
 
+    def warn(line: str) -> None:   # said before the stage it concerns runs
+        typer.echo(f"warning: {line}", err=True)
+
     try:
-        res = run_campaign(campaign, out, scheduler=scheduler, progress=True, on_checked=bond_numbers)
+        res = run_campaign(campaign, out, scheduler=scheduler, progress=True, on_checked=bond_numbers,
+                           on_warning=warn)
     except SimulationError as exc:   # e.g. a worker process died: resumable, not a user mistake
         typer.echo(f"error: {exc}", err=True)
         raise typer.Exit(1) from None
@@ -37,11 +42,24 @@ def calibrate(
         typer.echo(f"interrupted: the finished runs are in {out / 'runs.sqlite'}; "
                    "run the same command again to resume", err=True)
         raise typer.Exit(130) from None
+    cal = res.calibration
+    verdict = cal.get("verdict")
+    code = {"verified": 0, "not_verified": 1}.get(verdict, 2)
+    if res.failure is not None:   # the simulator failed: its own words, then the verdict
+        f = res.failure
+        typer.echo(f"error: {f['message']}", err=True)
+        if f.get("stderr_tail"):
+            typer.echo("stderr of the first failed run (its last lines):", err=True)
+            for line in f["stderr_tail"].splitlines():
+                typer.echo(f"  {line}", err=True)
     if json_out:
         from demcal.jsonio import dumps
 
-        typer.echo(dumps(res.calibration))
-        return
+        typer.echo(dumps(cal))
+        raise typer.Exit(code)
+    if res.failure is not None:
+        typer.echo(f"verdict: failed ({cal.get('next_step')})")
+        raise typer.Exit(2)
     from rich.console import Console
     from rich.table import Table
 
@@ -68,21 +86,47 @@ def calibrate(
         table.add_column("#", justify="right")
         for n in res.solutions[0]["varied"]:
             table.add_column(n, justify="right")
-        for c in ("predicted", "verified", "error"):
+        for c in ("predicted", "verified (mean ± 95 % CI)", "error", "ok"):
             table.add_column(c, justify="right")
 
         def f(x):
             return "n/a" if x is None else f"{x:.2f}°"
 
+        def mean_ci(s):
+            if s.get("verified_deg") is None:
+                return "n/a"
+            h = s.get("half_width_deg")
+            n = len(s.get("verified_runs") or [])
+            return f"{s['verified_deg']:.2f}°" + (f" ± {h:.2f}°" if h is not None else "") + f" (n={n})"
+
         for s in res.solutions:
             table.add_row(str(s["rank"]), *[f"{s['factors'][n]:.4g}" for n in s["varied"]],
-                          f(s["predicted_deg"]), f(s["verified_deg"]), f(s["error_deg"]))
+                          f(s["predicted_deg"]), mean_ci(s), f(s["error_deg"]),
+                          "yes" if s.get("verified") else "no")
         console.print(table)
     b = res.runs
     console.print(f"runs: {b['ran']} run now, {b['reused']} reused, {b['failed']} failed; "
                   f"report: {out / 'report.html'}")
     for note in res.notes:
         console.print(f"[yellow]note:[/yellow] {note}")
+    n = cal.get("noise") or {}
+    if n.get("sd") is not None:
+        console.print(f"noise: sd {n['sd']:.2f}° ({n['dof']} dof, {n['runs']} runs in {n['groups']} "
+                      f"replicate groups: {n['source']})")
+    else:
+        console.print("noise: not measured (no replicated runs)")
+    rounds = cal.get("rounds") or []
+    if rounds and cal.get("strategy") == "study":
+        console.print(f"rounds: {len(rounds)} (" + "; ".join(
+            f"{r['round']}: {'verified' if r['verified'] else 'not verified'}" for r in rounds) + ")")
+    elif rounds:
+        console.print(f"verifications: {len(rounds)} (" + "; ".join(
+            f"point {r['candidate']}: {'verified' if r['verified'] else 'not verified'}" for r in rounds) + ")")
+    colour = {"verified": "green", "not_verified": "yellow"}.get(verdict, "red")
+    console.print(f"[bold {colour}]verdict: {verdict}[/bold {colour}] — {cal.get('verdict_reason')}; "
+                  f"next step: {cal.get('next_step')}", soft_wrap=True)
+    if code:
+        raise typer.Exit(code)
 
 
 def register(app: typer.Typer) -> None:

@@ -116,8 +116,11 @@ class ResponseSurfaceStage(StrictModel):
 
 
 class VerificationStage(StrictModel):
+    """Replicated verification (both strategies) and refinement rounds (study strategy)."""
+
     solutions: int = Field(default=3, ge=1, le=20)   # top optimizer solutions verified
-    replicates: int = Field(default=1, ge=1, le=10)  # DEM runs per solution (own seeds)
+    replicates: int = Field(default=3, ge=1, le=50)  # runs per solution (own seeds): mean, sd, 95 % CI
+    refinements: int = Field(default=2, ge=0, le=10)  # study: rounds of local design + refit when not verified
     seed: int = 3
 
 
@@ -127,9 +130,16 @@ class BayesSettings(StrictModel):
     budget: int = Field(default=30, ge=2, le=10000)  # most runs, verification included
     initial: int | None = Field(default=None, ge=2, le=10000)  # starting design; None: factors + 2
     batch: int | None = Field(default=None, ge=1, le=1024)     # points per round; None: the workers
-    tolerance_deg: float = Field(default=0.5, gt=0)  # stop when a verified run is this close
+    tolerance_deg: float = Field(default=0.5, gt=0)  # every target's default tolerance (the verdict)
     seed: int = Field(default=0, ge=0)
     posterior_samples: int = Field(default=500, ge=10, le=100000)  # kept in calibration.json
+    noise_replicates: int = Field(default=2, ge=0, le=50)  # extra runs of the first start point (noise)
+
+    @model_validator(mode="after")
+    def _initial_within_budget(self) -> "BayesSettings":
+        if self.initial is not None and self.initial > self.budget:
+            raise ValueError(f"bayes.initial ({self.initial}) exceeds bayes.budget ({self.budget})")
+        return self
 
 
 class CommandSettings(StrictModel):
@@ -167,6 +177,9 @@ class CampaignConfig(StrictModel):
     # a run whose disc keeps fewer than this fraction of the spheres formed no heap (the rest
     # rolled off): its response is missing, not the angle of a few stacked spheres
     min_heap_fraction: float = Field(default=0.2, ge=0, lt=1)
+    # fail fast: stop when every run of the first batch failed, or more than this share of
+    # the runs (after 6) failed (the simulator raised, timed out or wrote garbage)
+    fail_share: float = Field(default=0.5, gt=0, le=1)
     stages: list[Literal["screening", "response_surface", "verification"]] = Field(
         default_factory=lambda: list(STAGES))
     base: BaseRepose = Field(default_factory=BaseRepose)
@@ -233,82 +246,26 @@ def target_labels(cfg: CampaignConfig) -> list[str]:
     return labels
 
 
-def target_response(cfg: CampaignConfig, t: Target) -> str:
-    """The response a target is compared with: its own, else the campaign's, else the scene's."""
-    from demcal.scenes.base import get_scene
-
-    return t.response or cfg.response or get_scene(cfg.scene).default_response
-
-
 def load_campaign(path: str | Path) -> tuple[CampaignConfig, Path]:
-    """Read and check a campaign file; returns the config and the file's folder.
+    """Read a campaign file and check it against the schema; returns the config and the
+    file's folder.
 
-    Beyond the schema: the scene exists, every response named is one the scene gives, every
-    factor key is one of the scene's physical parameters, and the scene checks its settings
-    with every factor at both ends of its range (for ``repose``: the base config is built, so
-    a bad override or a value the repose model refuses is reported now, not after hours of
-    runs).
+    The scene-specific checks (the scene exists, every response named is one it gives, every
+    factor key is one of its physical parameters, its settings at both ends of every range)
+    need the scene's own declaration, which lives a floor up: the campaign calls
+    :func:`demcal.scenes.base.check_campaign` after this (this layer imports no scene).
     """
     p = Path(path)
     cfg = validate(CampaignConfig, read_toml(p), str(p))
-    here = p.resolve().parent
-    check_campaign(cfg, here)
-    return cfg, here
-
-
-def check_campaign(cfg: CampaignConfig, here: Path) -> None:
-    """The checks of :func:`load_campaign` beyond the schema, on a validated config whose
-    relative paths are taken from the folder ``here``."""
-    from demcal.scenes.base import get_scene
-
-    scene = get_scene(cfg.scene)
-    settings = scene_settings(cfg)
-    responses = scene_responses(cfg)
     target_labels(cfg)
-    for r in [cfg.response] + [t.response for t in cfg.all_targets]:
-        if r is not None and r not in responses:
-            raise InputError(f"response {r!r}: the {cfg.scene} scene gives {', '.join(responses)}")
-    allowed = scene.parameter_keys(settings)
-    for f in cfg.factors:
-        if f.key not in allowed:
-            raise InputError(f"factor {f.name}: key {f.key!r} is not a physical parameter of the "
-                             f"{cfg.scene} scene (factors may set: {_key_hint(allowed)})")
-    scene.check(settings, here, cfg.factors)
     for t in cfg.all_targets:
         for item in t.set:
             parse_set(item)
-    if any(t.set for t in cfg.all_targets):
-        mids = {f.key: _centre(f) for f in cfg.factors}
-        for t in cfg.all_targets:
-            scene.run_config(settings, here, mids, 0, t.set)
+    return cfg, p.resolve().parent
 
 
 def _centre(f: FactorEntry) -> float:
     return f.center if f.center is not None else 0.5 * (f.low + f.high)
-
-
-def _key_hint(keys) -> str:
-    keys = sorted(keys)
-    return ", ".join(keys[:8]) + (f", ... ({len(keys)} keys)" if len(keys) > 8 else "")
-
-
-def scene_settings(cfg: CampaignConfig):
-    """The scene's settings table of the campaign (``[base]`` or ``[command]``)."""
-    from demcal.scenes.base import get_scene
-
-    scene = get_scene(cfg.scene)
-    settings = getattr(cfg, scene.table, None)
-    if settings is None:
-        raise InputError(f"scene {cfg.scene!r} needs a [{scene.table}] table")
-    return settings
-
-
-def scene_responses(cfg: CampaignConfig) -> tuple[str, ...]:
-    """The named responses the campaign's scene gives."""
-    from demcal.scenes.base import get_scene
-
-    scene = get_scene(cfg.scene)
-    return tuple(getattr(scene, "responses_of", lambda s: scene.responses)(scene_settings(cfg)))
 
 
 def resolve_path(here: Path, name: str) -> Path:

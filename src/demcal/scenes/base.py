@@ -118,3 +118,56 @@ def heap_responses(summary: dict) -> tuple[dict[str, float | None], dict[str, st
             refused[name] = why[0] if why else (f"no {name} ({summary.get('heap_shape')})"
                                                if summary.get("heap_shape") else f"no {name}")
     return responses, refused
+
+
+# ------------------------------------------------------------------ a campaign's scene
+
+def scene_settings(cfg) -> Any:
+    """The scene's settings table of a campaign (``[base]`` or ``[command]``, as the scene
+    declares in ``table``); a missing table is an :class:`InputError`."""
+    scene = get_scene(cfg.scene)
+    settings = getattr(cfg, scene.table, None)
+    if settings is None:
+        raise InputError(f"scene {cfg.scene!r} needs a [{scene.table}] table")
+    return settings
+
+
+def scene_responses(cfg) -> tuple[str, ...]:
+    """The named responses a campaign's scene gives (``responses_of(settings)`` where the
+    scene declares one, else its ``responses``)."""
+    scene = get_scene(cfg.scene)
+    return tuple(getattr(scene, "responses_of", lambda s: scene.responses)(scene_settings(cfg)))
+
+
+def target_response(cfg, t) -> str:
+    """The response a target is compared with: its own, else the campaign's, else the scene's."""
+    return t.response or cfg.response or get_scene(cfg.scene).default_response
+
+
+def _key_hint(keys) -> str:
+    keys = sorted(keys)
+    return ", ".join(keys[:8]) + (f", ... ({len(keys)} keys)" if len(keys) > 8 else "")
+
+
+def check_campaign(cfg, here: Path) -> None:
+    """The scene-specific checks of a schema-valid campaign (:class:`demcal.config.campaign.
+    CampaignConfig`) whose relative paths are taken from the folder ``here``, through the
+    scene's own declaration: the scene exists, every response named is one it gives, every
+    factor key is one of its ``parameter_keys``, its ``check`` passes, and every target's
+    condition (``set``) gives a run config. Called by the campaign before anything is created."""
+    scene = get_scene(cfg.scene)
+    settings = scene_settings(cfg)
+    responses = scene_responses(cfg)
+    for r in [cfg.response] + [t.response for t in cfg.all_targets]:
+        if r is not None and r not in responses:
+            raise InputError(f"response {r!r}: the {cfg.scene} scene gives {', '.join(responses)}")
+    allowed = scene.parameter_keys(settings)
+    for f in cfg.factors:
+        if f.key not in allowed:
+            raise InputError(f"factor {f.name}: key {f.key!r} is not a physical parameter of the "
+                             f"{cfg.scene} scene (factors may set: {_key_hint(allowed)})")
+    scene.check(settings, here, cfg.factors)
+    if any(t.set for t in cfg.all_targets):
+        mids = {f.key: f.center if f.center is not None else 0.5 * (f.low + f.high) for f in cfg.factors}
+        for t in cfg.all_targets:
+            scene.run_config(settings, here, mids, 0, t.set)

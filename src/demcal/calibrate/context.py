@@ -1,0 +1,102 @@
+"""What every campaign strategy is handed: the :class:`Context` (config, scene, store, where
+runs go) and the :class:`CampaignResult` it fills (everything the report needs).
+
+Both live apart from the pipeline (:mod:`demcal.calibrate.campaign`) and the strategies
+(:mod:`demcal.calibrate.study`, :mod:`demcal.calibrate.bayes`), so that a strategy imports
+them and the run helpers (:mod:`demcal.calibrate.runs`) and nothing of the pipeline.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pandas as pd
+
+from demcal.calibrate.runner import Executor
+from demcal.calibrate.store import RunStore
+from demcal.config.campaign import CampaignConfig
+
+RESPONSE = "aor_deg"   # the response column of every design table (the campaign's response)
+
+
+@dataclass
+class StageRuns:
+    """A design table with the DEM results joined, and the batch bookkeeping."""
+
+    table: pd.DataFrame
+    reused: int = 0
+    ran: int = 0
+    failed: int = 0
+    wall_time_s: float = 0.0
+
+
+@dataclass
+class CampaignResult:
+    """Everything the report needs (tables in actual units)."""
+
+    config: CampaignConfig
+    out_dir: Path
+    target: dict
+    factors: list                       # demcal.doe.Factor, all of them
+    screening: StageRuns | None = None
+    screening_result: object | None = None       # ScreeningResult
+    rsm_factors: list[str] = field(default_factory=list)
+    rsm: StageRuns | None = None
+    rsm_result: object | None = None             # ResponseSurfaceResult
+    optimization: object | None = None           # OptimizationResult
+    verification: pd.DataFrame | None = None     # one row per verification run
+    verification_runs: StageRuns | None = None
+    solutions: list[dict] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+    runs: dict = field(default_factory=dict)
+    calibration: dict = field(default_factory=dict)
+    targets: list[dict] = field(default_factory=list)   # every target (the first is ``target``)
+    response: str = "angle_deg"                         # the study's response (scene's name)
+    refused: list[dict] = field(default_factory=list)   # runs without a response, and why
+    bayes: object | None = None                         # demcal.calibrate.bayes.BayesOutcome
+    noise: dict | None = None                           # demcal.calibrate.verdict.noise_record
+    rounds: list[dict] = field(default_factory=list)    # refinement rounds (study) / verifications
+    verdict: dict | None = None                         # verdict, verdict_reason, next_step
+    warnings: list[str] = field(default_factory=list)   # said before running (e.g. noise vs tolerance)
+    failure: dict | None = None                         # the simulator failed: first error, stderr tail
+    extra_stages: list[StageRuns] = field(default_factory=list)   # study: refinement and verification batches
+
+
+@dataclass
+class Context:
+    """What every stage needs: the config, the scene, the store and where runs go.
+
+    ``on_event(kind, payload)`` (optional) hears the campaign's progress: ``"warning"`` (a
+    line to show the user now), ``"batch"`` (a batch finished: ``stage``, ``round``,
+    ``planned``, ``done``, ``failed``, ``best``); the CLI prints the first, the status file
+    records the second.
+    """
+
+    cfg: CampaignConfig
+    here: Path
+    out: Path
+    store: RunStore
+    executor: Executor
+    progress: bool
+    code_version: str
+    on_event: Callable[[str, dict], None] | None = None
+    failures: object | None = None     # demcal.calibrate.runs.FailureWatch
+    status: object | None = None       # demcal.calibrate.status.CampaignStatus
+
+    @property
+    def scene(self):
+        from demcal.scenes.base import get_scene
+
+        return get_scene(self.cfg.scene)
+
+    @property
+    def settings(self):
+        from demcal.scenes.base import scene_settings
+
+        return scene_settings(self.cfg)
+
+    def event(self, kind: str, **payload) -> None:
+        if self.on_event is not None:
+            self.on_event(kind, payload)
