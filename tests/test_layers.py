@@ -21,11 +21,6 @@
 Every import counts: at module level, inside functions (a lazy import is still an arrow)
 and under ``if TYPE_CHECKING``. ``from a.b import c`` is an arrow to ``a.b.c`` when that is a
 module, else to ``a.b``; a package's ``__init__`` is the module named by the package.
-
-Known violations that other branches fix (the lead deletes :data:`KNOWN_CYCLES`,
-:data:`KNOWN_CLIMBS` and the xfail marker of :func:`test_known_violations_are_gone` once
-those branches are merged; strict, so the test fails as soon as they are fixed and the
-lists stay behind).
 """
 
 from __future__ import annotations
@@ -56,18 +51,6 @@ MODULE_FLOORS: dict[str, int] = {"demcal.config.base": 0}
 #: Floor-1 sibling imports that are allowed: (importer, imported) top-level names.
 #: ``moisture`` reads its data with ``doe.tables.read_csv`` (the one CSV reader).
 SIBLING_IMPORTS: frozenset[tuple[str, str]] = frozenset({("moisture", "doe")})
-
-#: Cycles being broken in other branches (issue 25): aor/image ↔ aor/segment (photos
-#: helper), calibrate/bayes ↔ calibrate/campaign (calib helper).
-KNOWN_CYCLES: tuple[frozenset[str], ...] = (
-    frozenset({"demcal.aor.image", "demcal.aor.segment"}),
-    frozenset({"demcal.calibrate.bayes", "demcal.calibrate.campaign"}),
-)
-#: Upward imports being removed in other branches: config/campaign → scenes.base (calib).
-KNOWN_CLIMBS: frozenset[tuple[str, str]] = frozenset({
-    ("demcal.config.campaign", "demcal.scenes.base"),
-})
-
 
 def module_files(src: Path = SRC) -> dict[str, Path]:
     """Module name → file, for every ``.py`` under ``src/demcal``."""
@@ -212,12 +195,12 @@ def test_every_top_level_name_has_a_floor():
 
 
 def test_no_import_cycles():
-    found = [c for c in cycles(import_graph()) if c not in KNOWN_CYCLES]
+    found = cycles(import_graph())
     assert found == [], "import cycles: " + "; ".join(" ↔ ".join(sorted(c)) for c in found)
 
 
 def test_nothing_imports_upward():
-    found = sorted(climbs(import_graph()) - KNOWN_CLIMBS)
+    found = sorted(climbs(import_graph()))
     assert found == [], "upward or sibling imports: " + "; ".join(
         f"{a} (floor {floor(a)}) → {b} (floor {floor(b)})" for a, b in found)
 
@@ -227,12 +210,3 @@ def test_the_engine_has_no_cycle():
     kernels (slots.py), so the 17-module circle is gone."""
     dem = [c for c in cycles(import_graph()) if any(m.startswith("demcal.dem") for m in c)]
     assert dem == []
-
-
-@pytest.mark.xfail(strict=True, reason="known violations fixed in the photos and calib "
-                   "branches (issue 25); delete KNOWN_CYCLES, KNOWN_CLIMBS and this marker "
-                   "after merging them")
-def test_known_violations_are_gone():
-    g = import_graph()
-    left = [c for c in cycles(g) if c in KNOWN_CYCLES] + sorted(climbs(g) & KNOWN_CLIMBS)
-    assert left == []
