@@ -53,7 +53,8 @@ lock:
 demo: $(STAMP)
 	$(DEMCAL) demo
 	$(DEMCAL) repose examples/repose_quick.toml --out $(RUNS)/repose_quick
-	$(DEMCAL) calibrate examples/campaign_demo.toml --out $(RUNS)/campaign_demo
+	@# exit 1 is a finished campaign whose verdict is not_verified: the demo still ran end to end
+	$(DEMCAL) calibrate examples/campaign_demo.toml --out $(RUNS)/campaign_demo || [ $$? -eq 1 ]
 	@echo "report: $(RUNS)/campaign_demo/report.html   heap: $(RUNS)/repose_quick/heap_side.png"
 
 # Benchmarks print their figures and update benchmarks/RESULTS.md (quiet machine please).
