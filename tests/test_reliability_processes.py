@@ -119,7 +119,9 @@ def test_campaign_leaves_no_process_5_s_after_it_ends(tmp_path):
         res = subprocess.run([sys.executable, "-m", "demcal", "calibrate",
                               str(tmp_path / "campaign.toml"), "--out", str(tmp_path / "out")],
                              capture_output=True, text=True, env=env, timeout=400)
-        assert res.returncode == 0, res.stderr[-2000:]
+        # 0 verified or 1 finished but not verified (issue 20's exit codes): either way the
+        # campaign ran to its end, which is what this test needs
+        assert res.returncode in (0, 1), res.stderr[-2000:]
         time.sleep(5)
         assert _alive_with(token) == []
     finally:
