@@ -61,7 +61,11 @@ def test_lammps_example_gives_a_heap_and_an_angle(tmp_path):
     assert summary["aor"]["r_squared"] > 0.9
     hd = summary["responses"]["height_diameter_deg"]
     assert hd is not None and math.isfinite(hd) and 5.0 < hd < angle + 20.0
-    # shown by pytest -rP (also under xdist) or -s
-    print(f"LAMMPS example through the command scene: {summary['n_heap']} spheres on the "
-          f"disc, angle_deg = {angle:.1f} (R² {summary['aor']['r_squared']:.3f}), "
-          f"height_diameter_deg = {hd:.1f}, {summary['wall_time_s']:.0f} s")
+    # shown by pytest -rP (also under xdist) or -s, and by .ci/run (DEMCAL_CI_REPORT)
+    line = (f"LAMMPS example through the command scene: {summary['n_heap']} spheres on the "
+            f"disc, angle_deg = {angle:.1f} (R² {summary['aor']['r_squared']:.3f}), "
+            f"height_diameter_deg = {hd:.1f}, {summary['wall_time_s']:.0f} s")
+    print(line)
+    if os.environ.get("DEMCAL_CI_REPORT"):
+        with open(os.environ["DEMCAL_CI_REPORT"], "a", encoding="utf-8") as fh:
+            fh.write(line + "\n")
