@@ -11,16 +11,14 @@ import sys
 from importlib import metadata
 from pathlib import Path
 
+from check_lock import canonical   # tools/ is this script's own folder, first on sys.path
+
 HEADER = """\
 # demcal's lock file: the exact versions `make install`, `make test` and `make demo` install
 # (pip reads it as constraints, `pip install -c requirements.lock`). Refresh on purpose with
 # `make lock`; `tools/check_lock.py` (run by every make install) checks the venv against it.
 # pyproject.toml keeps open ranges for users who `pip install demcal` into their own env.
 """
-
-
-def canonical(name: str) -> str:
-    return name.lower().replace("_", "-").replace(".", "-")
 
 
 def installed(skip: str = "demcal") -> dict[str, str]:
