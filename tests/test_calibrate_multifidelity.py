@@ -109,6 +109,35 @@ def test_both_targets_verified_within_the_top_level_budget(campaigns):
         assert "verdict: verified" in r.stdout
 
 
+def test_each_target_gets_its_intervals_and_identifiability(campaigns):
+    """One angle cannot pin three factors: each target's answer has 2 unresolved directions,
+    and its posterior draws lie on the top level's level set of that target (issue 21 item 5
+    for the multi-fidelity strategy)."""
+    import numpy as np
+
+    r, out, _ = campaigns[0]
+    cal = json.loads((out / "calibration.json").read_text())
+    ide, iv = cal["identifiability"], cal["intervals"]
+    assert set(ide["by_target"]) == set(iv["by_target"]) == {"t0", "t1"}
+    html = (out / "report.html").read_text()
+    for name, t, sol in zip(("t0", "t1"), TARGETS, cal["solutions"]):
+        rec = ide["by_target"][name]
+        assert rec["n_unresolved"] == 2, rec["singular_values"]
+        assert rec["singular_values"][0] > 1.0
+        ints = iv["by_target"][name]
+        assert ints["samples"] > 1000 and 0.1 < ints["acceptance"] < 0.7
+        for f in ("x1", "x2", "x3"):
+            assert ints["factors"][f]["best"] == pytest.approx(sol["factors"][f])
+        # the draws hit the target on the noise-free top level: within the tolerance plus
+        # the surrogate's few-run uncertainty, for most of them
+        X = np.loadtxt(out / f"interval_samples_{name}.csv", delimiter=",", skiprows=1)
+        miss = np.abs(np.array([known_true(*x) for x in X]) - t)
+        assert np.median(miss) < 1.5, np.median(miss)
+        assert (out / f"intervals_{name}.png").is_file()
+        assert f"Credible intervals (90 %): {name}" in html
+    assert "unresolved direction(s) of 3" in r.stdout
+
+
 def test_resume_reuses_every_run(campaigns, tmp_path):
     r, out, p = campaigns[0]
     again = _calibrate(p, out)

@@ -58,6 +58,7 @@ class CampaignResult:
     identifiability: dict | None = None                 # demcal.calibrate.identifiability record
     intervals: dict | None = None                       # demcal.calibrate.intervals record
     interval_samples: object | None = None              # (n, d) array of the posterior draws
+    interval_samples_by_target: dict | None = None      # multifidelity: target name -> its draws
     rsm_results: dict = field(default_factory=dict)     # study: target name -> its response surface
     screening_results: dict = field(default_factory=dict)  # study: target name -> its screening
     rsm_fit_data: dict = field(default_factory=dict)    # study: target name -> the table its surface was fitted on

@@ -485,6 +485,10 @@ def _finish(ctx, res, state: MFState, targets, names, lows, highs, done, noise_c
             parts.append(f"{t['name']}: {reason}")
             steps.append(step)
     res.solutions = solutions
+    from demcal.calibrate.uncertainty import multifidelity_uncertainty
+
+    multifidelity_uncertainty(res, sur, names, lows, highs,
+                              _top_noise_sd(noise_c, noise_e, sur.rho) if sur is not None else None, seed=mf.seed)
     if all(done):
         res.verdict = {"verdict": "verified", "verdict_reason": "; ".join(parts),
                        "next_step": "use the calibrated parameters"}

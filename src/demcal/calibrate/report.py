@@ -193,16 +193,25 @@ def write_report(res) -> Path:
                             + _table_html(res.verification) + "</details>")
 
     sections.append(noise_section(cal))
-    if cal.get("identifiability"):
-        identifiability_plot(cal["identifiability"], out / "identifiability.png")
-        figs.append(("identifiability.png", "Identifiability"))
-        sections.append(identifiability_section(cal["identifiability"]))
-    if cal.get("intervals") and res.interval_samples is not None and len(res.interval_samples):
-        intervals_plot(res, cal["intervals"], out / "intervals.png")
-        names = list(cal["intervals"]["factors"])
-        pd.DataFrame(res.interval_samples, columns=names).to_csv(out / "interval_samples.csv", index=False)
-        figs.append(("intervals.png", "Credible intervals"))
-        sections.append(intervals_section(cal["intervals"]))
+    # one record, or (multifidelity: one answer per target) one per target under by_target
+    ide = cal.get("identifiability")
+    for name, rec in ((ide.get("by_target") or {None: ide}).items() if ide else ()):
+        png = f"identifiability_{_slug(name)}.png" if name else "identifiability.png"
+        identifiability_plot(rec, out / png)
+        figs.append((png, f"Identifiability ({name})" if name else "Identifiability"))
+        sections.append(identifiability_section(rec, png, name))
+    ints = cal.get("intervals")
+    samples = res.interval_samples_by_target or {None: res.interval_samples}
+    for name, rec in ((ints.get("by_target") or {None: ints}).items() if ints else ()):
+        X = samples.get(name)
+        if X is None or not len(X):
+            continue
+        png, csv = ((f"intervals_{_slug(name)}.png", f"interval_samples_{_slug(name)}.csv") if name
+                    else ("intervals.png", "interval_samples.csv"))
+        intervals_plot(res, rec, out / png, X)
+        pd.DataFrame(X, columns=list(rec["factors"])).to_csv(out / csv, index=False)
+        figs.append((png, f"Credible intervals ({name})" if name else "Credible intervals"))
+        sections.append(intervals_section(rec, png, name))
     if res.rounds and cfg.strategy == "study":
         rounds_plot(res, out / "rounds.png")
         figs.append(("rounds.png", "Verification rounds"))
@@ -504,29 +513,35 @@ def identifiability_plot(rec: dict, path: Path) -> Path:
     return path
 
 
-def identifiability_section(rec: dict) -> str:
+def _slug(name: str) -> str:
+    return "".join(c if c.isalnum() or c in "-_" else "_" for c in str(name))
+
+
+def identifiability_section(rec: dict, png: str = "identifiability.png", target: str | None = None) -> str:
     """How well the responses pin the factors at the best point (words and the picture)."""
     at = ", ".join(f"{k} = {v:.4g}" for k, v in (rec.get("at") or {}).items())
     sv = ", ".join(f"{v:.3g}" for v in rec["singular_values"])
     items = "".join(f"<li>{html.escape(u['words'])} (singular value {u['singular_value']:.2g})</li>"
                     for u in rec["unresolved"])
-    return ("<h2>Identifiability</h2>"
+    head = f"Identifiability: {html.escape(target)}" if target else "Identifiability"
+    return (f"<h2>{head}</h2>"
             f"<p>At the best point ({html.escape(at)}), from the {html.escape(rec.get('surrogate', ''))}: "
             "the sensitivity of each response to each factor, times the factor's range, divided by "
             "the response's noise sd. Singular values: " + sv + ". "
             f"<b>{rec['n_unresolved']} unresolved direction(s)</b>: moves across the whole box along "
             "them change every response by less than its noise.</p>"
             + (f"<ul>{items}</ul>" if items else "<p>Every direction is resolved.</p>")
-            + '<p><img src="identifiability.png"></p>')
+            + f'<p><img src="{html.escape(png)}"></p>')
 
 
-def intervals_plot(res, rec: dict, path: Path) -> Path:
-    """1-D and 2-D marginals of the posterior draws with the 90 % intervals and the best point."""
+def intervals_plot(res, rec: dict, path: Path, samples=None) -> Path:
+    """1-D and 2-D marginals of the posterior draws (``samples``, else ``res.interval_samples``)
+    with the 90 % intervals and the best point."""
     import numpy as np
 
     names = list(rec["factors"])
     d = len(names)
-    X = np.asarray(res.interval_samples, float)
+    X = np.asarray(res.interval_samples if samples is None else samples, float)
     by = {f.name: f for f in res.factors}
     lows = [by[n].low for n in names]
     highs = [by[n].high for n in names]
@@ -559,14 +574,15 @@ def intervals_plot(res, rec: dict, path: Path) -> Path:
     return path
 
 
-def intervals_section(rec: dict) -> str:
+def intervals_section(rec: dict, png: str = "intervals.png", target: str | None = None) -> str:
     """The 90 % credible interval of each factor."""
     rows = [{"factor": n, "low (5 %)": f["low"], "median": f["median"], "high (95 %)": f["high"],
              "best": f.get("best"), "width / range": f["width_fraction_of_range"]}
             for n, f in rec["factors"].items()]
     held = ", ".join(f"{k} = {v:.4g}" for k, v in (rec.get("held") or {}).items())
-    return ("<h2>Credible intervals (90 %)</h2>"
+    head = "Credible intervals (90 %)" + (f": {html.escape(target)}" if target else "")
+    return (f"<h2>{head}</h2>"
             f"<p>{html.escape(rec['method'])}; {rec['samples']} draws, acceptance {rec['acceptance']:.2f}. "
             f"Likelihood: {html.escape(rec['likelihood'])}."
             + (f" Held at their centre (no interval): {html.escape(held)}." if held else "")
-            + "</p>" + _table_html(pd.DataFrame(rows)) + '<p><img src="intervals.png"></p>')
+            + "</p>" + _table_html(pd.DataFrame(rows)) + f'<p><img src="{html.escape(png)}"></p>')

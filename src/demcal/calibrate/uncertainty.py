@@ -136,3 +136,59 @@ def bayes_uncertainty(res: CampaignResult, gps, names: list[str], lows: np.ndarr
                                     _likelihood_text(res, sds, tsds, "the GP's latent"),
                                     dict(best["factors"]))
     res.interval_samples = actual
+
+
+def multifidelity_uncertainty(res: CampaignResult, sur, names: list[str], lows: np.ndarray, highs: np.ndarray,
+                              noise_top_sd: float | None, seed: int = 0) -> None:
+    """Identifiability and intervals of a multi-fidelity campaign, one record per target.
+
+    Each target has its own answer (:mod:`demcal.calibrate.multifidelity_strategy`), so each
+    gets its own posterior p(x | t_j) ∝ N(t_j; μ_top(x), σ_t² + σ_f(x)²), with μ_top and σ_f
+    the AR1 surrogate's latent top-level mean and sd (ρ·f_cheap + δ), and σ_t the target's sd
+    (photos) or the top level's run-to-run noise sd. ``res.identifiability`` and
+    ``res.intervals`` hold the first target's record, in the same form as the other
+    strategies', with every target's under ``by_target``; ``res.interval_samples_by_target``
+    holds the draws.
+    """
+    if sur is None or noise_top_sd is None or not (noise_top_sd > 0 and math.isfinite(noise_top_sd)):
+        if sur is not None:
+            res.notes.append("identifiability and intervals: the top level has no measured noise; not computed")
+        return
+    span = highs - lows
+    ide_by, int_by, draws_by = {}, {}, {}
+    for s, t in zip(res.solutions, res.targets):
+        if not s.get("factors"):
+            continue
+        x0 = np.array([s["factors"][n] for n in names], float)
+
+        def predict(x: np.ndarray) -> np.ndarray:
+            mu, _ = sur.predict(((np.asarray(x, float) - lows) / span)[None, :])
+            return np.array([float(mu[0])])
+
+        rep = identifiability(predict, x0, names, lows, highs, [t["name"]], [noise_top_sd])
+        ide_by[t["name"]] = {**rep.record(), "at": {n: float(v) for n, v in zip(names, x0)},
+                             "noise_sd": {t["name"]: noise_top_sd},
+                             "surrogate": "multi-fidelity (AR1) Gaussian process, top level"}
+        tsd = _target_sd(t, noise_top_sd)
+
+        def predict_unit(U: np.ndarray):
+            mu, sd = sur.predict(np.asarray(U, float))
+            return np.asarray(mu, float)[:, None], np.asarray(sd, float)[:, None]
+
+        lp = gaussian_logpost(predict_unit, [t["value"]], [tsd])
+        draws, acc = metropolis(lp, (x0 - lows) / span, len(names), seed=seed)
+        actual = lows + draws * span
+        int_by[t["name"]] = interval_record(
+            names, lows, highs, actual, acc,
+            "random-walk Metropolis on the multi-fidelity surrogate's top level",
+            f"Gaussian, variance = target sd² + the surrogate's latent sd²(x); uniform prior over "
+            f"the box; {t['name']}: target sd {tsd:.3g}, top-level noise sd {noise_top_sd:.3g}",
+            {n: float(v) for n, v in zip(names, x0)})
+        draws_by[t["name"]] = actual
+    if not int_by:
+        return
+    first = next(iter(int_by))
+    res.identifiability = {**ide_by[first], "target": first, "by_target": ide_by}
+    res.intervals = {**int_by[first], "target": first, "by_target": int_by}
+    res.interval_samples = draws_by[first]
+    res.interval_samples_by_target = draws_by

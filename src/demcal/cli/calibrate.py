@@ -130,15 +130,18 @@ def calibrate(
         if nb.get("sd") is not None:
             console.print(f"  {name}: noise sd {nb['sd']:.3g} ({nb['dof']} dof)")
     ide = cal.get("identifiability")
-    if ide:
-        sv = ", ".join(f"{v:.3g}" for v in ide["singular_values"])
-        words = "; ".join(u["words"] for u in ide["unresolved"])
-        console.print(f"identifiability: {ide['n_unresolved']} unresolved direction(s) of {len(ide['factors'])} "
-                      f"(singular values {sv})" + (f": {words}" if words else ""), soft_wrap=True)
+    for name, rec in ((ide.get("by_target") or {None: ide}).items() if ide else ()):
+        sv = ", ".join(f"{v:.3g}" for v in rec["singular_values"])
+        words = "; ".join(u["words"] for u in rec["unresolved"])
+        console.print(f"identifiability{f' ({name})' if name else ''}: {rec['n_unresolved']} unresolved "
+                      f"direction(s) of {len(rec['factors'])} (singular values {sv})"
+                      + (f": {words}" if words else ""), soft_wrap=True)
     iv = cal.get("intervals")
-    if iv and iv.get("factors"):
-        console.print(f"{100 * iv['level']:.0f} % credible intervals: " + "; ".join(
-            f"{n} {f['low']:.4g}–{f['high']:.4g}" for n, f in iv["factors"].items()), soft_wrap=True)
+    for name, rec in ((iv.get("by_target") or {None: iv}).items() if iv else ()):
+        if rec.get("factors"):
+            console.print(f"{100 * rec['level']:.0f} % credible intervals{f' ({name})' if name else ''}: "
+                          + "; ".join(f"{n} {f['low']:.4g}–{f['high']:.4g}" for n, f in rec["factors"].items()),
+                          soft_wrap=True)
     rounds = cal.get("rounds") or []
     if rounds and cal.get("strategy") == "study":
         console.print(f"rounds: {len(rounds)} (" + "; ".join(
