@@ -33,7 +33,7 @@ $(LAMMPS_STAMP): $(STAMP)
 install: $(STAMP)
 
 test: $(LAMMPS_STAMP)
-	LD_LIBRARY_PATH=$(CURDIR)/$(VENV)/lib$${LD_LIBRARY_PATH:+:$$LD_LIBRARY_PATH} $(PY) -m pytest -q -n 2 tests
+	LD_LIBRARY_PATH=$(CURDIR)/$(VENV)/lib$${LD_LIBRARY_PATH:+:$$LD_LIBRARY_PATH} $(PY) -m pytest -q -n 2 --durations=25 tests
 
 # Every installed package at the lock's version (also run by each install above).
 check-lock: $(STAMP)

@@ -8,6 +8,13 @@ the line-fit angle, the heap's shape and the wall time. It resumes: a run whose
     python benchmarks/fidelity_ladder.py --levels quick mid paper --out runs/ladder
     python benchmarks/fidelity_ladder.py --table --out runs/ladder   # markdown for docs/fidelity.md
 
+``--campaign DIR`` adds the verified answers of a finished multi-fidelity campaign
+(``DIR/calibration.json``) as sets named after their targets; their paper rows are the
+campaign's own verification runs (3 seeds at the paper preset, read from ``DIR/runs``), so
+only their cheap levels are run here:
+
+    python benchmarks/fidelity_ladder.py --campaign docs/campaigns/study --sets C --levels quick mid paper
+
 The rows go to ``OUT/ladder.csv`` (rewritten atomically after every run).
 """
 
@@ -41,6 +48,40 @@ FIELDS = ["level", "set", "seed", "angle_deg", "r_squared", "height_diameter_deg
           "line_fit_deg", "heap_shape", "n_heap", "bond_pp", "wall_time_s", "cpu_s", "refused"]
 
 
+def campaign_sets(folder: Path) -> tuple[dict[str, dict[str, float]], dict[str, list[Path]]]:
+    """The verified answers of a multi-fidelity campaign: {target: {key: value}}, and each
+    answer's verification runs at the top level (their result.json files)."""
+    cal = json.loads((folder / "calibration.json").read_text())
+    key_of = {f["name"]: f["key"] for f in cal["factors"]}
+    sets, runs = {}, {}
+    for sol in cal.get("solutions") or []:
+        if not sol.get("verified"):
+            continue
+        name = sol["target"]
+        sets[name] = {key_of[n]: float(v) for n, v in sol["factors"].items()}
+        mf = cal["multifidelity"]
+        top = mf["levels"][-1]["name"]
+        group = [r for r in mf["runs"] if r["kind"] == "verification" and r["target"] == name
+                 and r["level"] == top and r["factors"] == sol["factors"]]
+        runs[name] = [folder / "runs" / r["run_key"] / "result.json" for r in group]
+    return sets, runs
+
+
+def row_of(level: str, name: str, seed: int, result: Path) -> dict:
+    """One ladder row from a run's result.json."""
+    r = json.loads(result.read_text())
+    cpu = result.parent / "cpu_s.txt"
+    aor = r.get("aor") or {}
+    lf = r.get("line_fit")
+    return {"level": level, "set": name, "seed": seed, "angle_deg": aor.get("angle_deg"),
+            "r_squared": aor.get("r_squared"), "height_diameter_deg": r.get("height_diameter_deg"),
+            "line_fit_deg": lf.get("angle_deg") if isinstance(lf, dict) else r.get("line_fit_deg"),
+            "heap_shape": r.get("heap_shape"),
+            "n_heap": r.get("n_heap"), "bond_pp": (r.get("bond_number") or {}).get("particle_particle"),
+            "wall_time_s": r.get("wall_time_s"),
+            "cpu_s": float(cpu.read_text()) if cpu.exists() else None, "refused": aor.get("refused") or ""}
+
+
 def run_one(level: str, name: str, seed: int, out: Path) -> dict:
     """One AoR test (resumed from its result.json when it exists)."""
     run_dir = out / level / f"{name}_s{seed}"
@@ -64,15 +105,7 @@ def run_one(level: str, name: str, seed: int, out: Path) -> dict:
             (run_dir / "failed.txt").write_text(proc.stderr[-4000:])
             return {"level": level, "set": name, "seed": seed, "refused": f"exit {proc.returncode}",
                     "wall_time_s": round(wall, 1)}
-    r = json.loads(result.read_text())
-    cpu = run_dir / "cpu_s.txt"
-    aor = r.get("aor") or {}
-    return {"level": level, "set": name, "seed": seed, "angle_deg": aor.get("angle_deg"),
-            "r_squared": aor.get("r_squared"), "height_diameter_deg": r.get("height_diameter_deg"),
-            "line_fit_deg": r.get("line_fit_deg"), "heap_shape": r.get("heap_shape"),
-            "n_heap": r.get("n_heap"), "bond_pp": (r.get("bond_number") or {}).get("particle_particle"),
-            "wall_time_s": r.get("wall_time_s"),
-            "cpu_s": float(cpu.read_text()) if cpu.exists() else None, "refused": aor.get("refused") or ""}
+    return row_of(level, name, seed, result)
 
 
 def write_rows(rows: list[dict], out: Path) -> None:
@@ -92,9 +125,9 @@ def _f(v, fmt="{:.1f}") -> str:
 def table(out: Path) -> str:
     """The ladder as markdown: one row per (set, level), the seeds' angles, mean ± sd, time."""
     rows = list(csv.DictReader((out / "ladder.csv").open()))
-    lines = ["| set | level | Gaussian AoR, seeds 1/2/3 (°) | mean ± sd (°) | H/D (°) mean | "
+    lines = ["| set | level | Gaussian AoR, 3 seeds (°) | mean ± sd (°) | H/D (°) mean | "
              "line fit (°) mean | wall time per run (s) | CPU per run (s) |", "|---|---|---|---|---|---|---|---|"]
-    for name in SETS:
+    for name in dict.fromkeys(r["set"] for r in rows):
         for level in ("quick", "mid", "paper"):
             rs = [r for r in rows if r["set"] == name and r["level"] == level]
             if not rs:
@@ -104,7 +137,7 @@ def table(out: Path) -> str:
             lf = [float(r["line_fit_deg"]) for r in rs if r["line_fit_deg"]]
             wt = [float(r["wall_time_s"]) for r in rs if r["wall_time_s"]]
             cp = [float(r["cpu_s"]) for r in rs if r.get("cpu_s")]
-            seeds = " / ".join(_f(r["angle_deg"]) for r in sorted(rs, key=lambda r: r["seed"]))
+            seeds = " / ".join(_f(r["angle_deg"]) for r in sorted(rs, key=lambda r: int(r["seed"])))
             ms = (f"{statistics.mean(ang):.1f} ± {statistics.stdev(ang):.1f}" if len(ang) > 1
                   else _f(ang[0] if ang else None))
             lines.append(f"| {name} | {level} | {seeds} | {ms} | "
@@ -122,7 +155,13 @@ def main() -> None:
     ap.add_argument("--seeds", nargs="+", type=int, default=list(SEEDS))
     ap.add_argument("--out", type=Path, default=ROOT / "runs/ladder")
     ap.add_argument("--table", action="store_true", help="print the markdown table and stop")
+    ap.add_argument("--campaign", type=Path, help="add a finished multi-fidelity campaign's verified answers")
     a = ap.parse_args()
+    top_runs: dict[str, list[Path]] = {}
+    if a.campaign:
+        extra, top_runs = campaign_sets(a.campaign)
+        SETS.update(extra)
+        a.sets = list(dict.fromkeys([*a.sets, *extra]))
     a.out.mkdir(parents=True, exist_ok=True)
     if a.table:
         print(table(a.out))
@@ -131,10 +170,17 @@ def main() -> None:
     done = {(r["level"], r["set"], int(r["seed"])) for r in rows if not r.get("refused", "").startswith("exit")}
     rows = [r for r in rows if (r["level"], r["set"], int(r["seed"])) in done]
     # seeds outermost: a ladder stopped part-way still has every set at every level started
+    for name, results in top_runs.items():   # the campaign's own paper rows, its seeds
+        if "paper" not in a.levels:
+            continue
+        rows = [r for r in rows if not (r["level"] == "paper" and r["set"] == name)]
+        for result in results:
+            rows.append(row_of("paper", name, json.loads(result.read_text()).get("seed"), result))
+        write_rows(rows, a.out)
     for level in a.levels:
         for seed in a.seeds:
             for name in a.sets:
-                if (level, name, seed) in done:
+                if (level, name, seed) in done or (level == "paper" and name in top_runs):
                     continue
                 t0 = time.time()
                 row = run_one(level, name, seed, a.out)
