@@ -1,11 +1,8 @@
 """Campaigns over several tests (issue 21, item 3): the new campaign-file forms, the per-scene
-settings, the run keys of two scenes, and the profile response (with a local stand-in for
-demcal.aor.profile_compare, whose real one arrives with the profile branch)."""
+settings, the run keys of two scenes, and the profile response (demcal.aor.profile_compare)."""
 
 import json
 import math
-import sys
-import types
 from pathlib import Path
 
 import pytest
@@ -122,12 +119,12 @@ def test_funnel_and_cylinder_campaign_validates_and_keys_the_scenes_apart(tmp_pa
     cfg, here = load_checked_campaign(EXAMPLES / "campaign_multi.toml")
     ts = measure_targets(cfg, here)
     assert [(t["name"], t["scene"], t["response"], t["unit"]) for t in ts] == [
-        ("funnel", "repose", "angle_deg", "°"), ("cylinder", "cylinder", "angle_deg", "°"),
+        ("funnel", "repose", "angle_deg", "°"), ("cylinder", "cylinder", "height_diameter_deg", "°"),
         ("density", "cylinder", "bulk_density_kg_m3", "kg/m³")]
     conds, which = conditions(ts)
     assert conds == [("repose", ()), ("cylinder", ())] and which == [0, 1, 1]   # one cylinder run, two targets
     # per-scene settings: [base] for the funnel, [scenes.cylinder] (the scene's own model) for the cylinder
-    assert settings_for(cfg, "repose").set[0] == "particles.count=700"
+    assert settings_for(cfg, "repose").preset == "quick" and settings_for(cfg, "repose").set == []
     assert settings_for(cfg, "cylinder").preset == "quick" and settings_for(cfg, "cylinder").set == []
     # at the same factors the two scenes' configs may even be equal: their keys are not
     values = {f.key: 0.5 * (f.low + f.high) for f in cfg.factors}
@@ -147,28 +144,11 @@ def test_funnel_and_cylinder_campaign_validates_and_keys_the_scenes_apart(tmp_pa
 
 
 @pytest.fixture
-def profile_standin(monkeypatch):
-    """demcal.aor.profile_compare as its contract (docs: COMMON contract) has it, in a few lines."""
-    import numpy as np
+def profile_standin():
+    """demcal.aor.profile_compare, the real module (a stand-in lived here before it was merged;
+    a stand-in left in sys.modules broke demcal.aor.records, which imports profile_record)."""
+    import demcal.aor.profile_compare as mod
 
-    mod = types.ModuleType("demcal.aor.profile_compare")
-
-    def profile_rms_mm(profile, target):
-        x, y = np.asarray(profile["x_mm"], float), np.asarray(profile["y_mm"], float)
-        xt, yt = np.asarray(target["x_mm"], float), np.asarray(target["y_mm"], float)
-        lo, hi = max(x.min(), xt.min()), min(x.max(), xt.max())
-        if not hi > lo:
-            raise ValueError("the profiles do not overlap")
-        g = np.linspace(lo, hi, 101)
-        return float(np.sqrt(np.mean((np.interp(g, x, y) - np.interp(g, xt, yt)) ** 2)))
-
-    def mean_profile(profiles):
-        g = np.linspace(-20, 20, 81)
-        ys = np.array([np.interp(g, p["x_mm"], p["y_mm"]) for p in profiles])
-        return {"x_mm": list(g), "y_mm": list(ys.mean(axis=0)), "sd_mm": list(ys.std(axis=0, ddof=1))}
-
-    mod.profile_rms_mm, mod.mean_profile = profile_rms_mm, mean_profile
-    monkeypatch.setitem(sys.modules, "demcal.aor.profile_compare", mod)
     return mod
 
 
@@ -196,4 +176,5 @@ def test_profile_target_is_the_mean_profile_of_the_photos(tmp_path, profile_stan
     cfg, here2 = load_checked_campaign(p)
     t = measure_targets(cfg, here2)[1]
     assert t["value"] == 0.0 and t["unit"] == "mm" and t["tolerance"] == 1.5 and t["n"] == 3
-    assert len(t["profile"]["x_mm"]) == 81 and max(t["profile"]["y_mm"]) > 10   # a heap, tens of mm high
+    prof = t["profile"]
+    assert len(prof["x_mm"]) == len(prof["y_mm"]) > 50 and max(prof["y_mm"]) > 10   # a heap, tens of mm high
