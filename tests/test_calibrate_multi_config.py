@@ -119,7 +119,7 @@ def test_funnel_and_cylinder_campaign_validates_and_keys_the_scenes_apart(tmp_pa
     cfg, here = load_checked_campaign(EXAMPLES / "campaign_multi.toml")
     ts = measure_targets(cfg, here)
     assert [(t["name"], t["scene"], t["response"], t["unit"]) for t in ts] == [
-        ("funnel", "repose", "angle_deg", "°"), ("cylinder", "cylinder", "height_diameter_deg", "°"),
+        ("funnel", "repose", "height_diameter_deg", "°"), ("cylinder", "cylinder", "height_diameter_deg", "°"),
         ("density", "cylinder", "bulk_density_kg_m3", "kg/m³")]
     conds, which = conditions(ts)
     assert conds == [("repose", ()), ("cylinder", ())] and which == [0, 1, 1]   # one cylinder run, two targets
@@ -178,3 +178,20 @@ def test_profile_target_is_the_mean_profile_of_the_photos(tmp_path, profile_stan
     assert t["value"] == 0.0 and t["unit"] == "mm" and t["tolerance"] == 1.5 and t["n"] == 3
     prof = t["profile"]
     assert len(prof["x_mm"]) == len(prof["y_mm"]) > 50 and max(prof["y_mm"]) > 10   # a heap, tens of mm high
+
+
+def test_a_surface_the_lost_runs_leave_unfittable_is_explained():
+    """Runs without the response (towers the Gaussian refuses) can leave too few for the
+    quadratic model: the error names them and says what to do, instead of a bare rank error."""
+    import pandas as pd
+
+    from demcal.calibrate.study import _unfittable
+    from demcal.errors import InputError
+
+    data = pd.DataFrame({"mu": [0.5, 0.7, 0.9, 0.7], "g": [0.03, 0.06, 0.045, 0.045],
+                         "angle_deg": [44.8, float("nan"), 44.5, float("nan")]})
+    ok = data[data["angle_deg"].notna()]
+    msg = _unfittable({"name": "funnel", "response": "angle_deg"}, "angle_deg", data, ok,
+                      InputError("term 'mu*g' is aliased"), ["mu", "g"])
+    assert "2 of 4 response-surface runs gave no angle_deg" in msg
+    assert "mu 0.7, g 0.06" in msg and "height_diameter_deg" in msg and "aliased" in msg
