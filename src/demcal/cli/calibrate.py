@@ -7,6 +7,21 @@ from pathlib import Path
 import typer
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, handled as Ctrl-C is: the campaign stops, its workers end, status.json says
+    "interrupted" and the store resumes (a ``kill PID`` or a batch system's stop)."""
+
+
+def _stop_on_sigterm() -> None:
+    import signal
+
+    def handler(signum, frame):
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)   # a second SIGTERM ends it outright
+        raise Terminated()
+
+    signal.signal(signal.SIGTERM, handler)
+
+
 def calibrate(
     campaign: Path = typer.Argument(..., help="Campaign file (TOML); see examples/campaign_demo.toml."),
     out: Path = typer.Option(..., "--out", help="Campaign folder: run store, runs, report (resumes if it exists)."),
@@ -24,6 +39,7 @@ def calibrate(
     from demcal.errors import SimulationError
 
     out_dir(out, "--out")
+    _stop_on_sigterm()
 
     def bond_numbers(cfg, here) -> None:   # stderr: --json keeps stdout clean
         for line in bond_number_lines(cfg, here):
@@ -38,10 +54,11 @@ def calibrate(
     except SimulationError as exc:   # e.g. a worker process died: resumable, not a user mistake
         typer.echo(f"error: {exc}", err=True)
         raise typer.Exit(1) from None
-    except KeyboardInterrupt:
-        typer.echo(f"interrupted: the finished runs are in {out / 'runs.sqlite'}; "
+    except KeyboardInterrupt as exc:
+        why = "terminated (SIGTERM)" if isinstance(exc, Terminated) else "interrupted"
+        typer.echo(f"{why}: the finished runs are in {out / 'runs.sqlite'}; "
                    "run the same command again to resume", err=True)
-        raise typer.Exit(130) from None
+        raise typer.Exit(143 if isinstance(exc, Terminated) else 130) from None
     cal = res.calibration
     verdict = cal.get("verdict")
     code = {"verified": 0, "not_verified": 1}.get(verdict, 2)
