@@ -169,30 +169,12 @@ def test_one_campaign_per_out_dir_and_the_lock_dies_with_its_holder(tmp_path):
         _kill_group(first)
 
 
-def test_ctrl_c_stops_the_campaign_and_its_workers(tmp_path):
-    p = write_surface_campaign(tmp_path, args=("--sleep", "30"), extra="[bayes]\nbudget = 4\n")
-    out = tmp_path / "out"
-    proc = _start(p, out)
-    try:
-        _wait_for_lock(out, proc)
-        time.sleep(2.0)                       # the workers have started their commands
-        os.killpg(proc.pid, signal.SIGINT)    # what Ctrl-C in a terminal does
-        _, err = proc.communicate(timeout=30)
-        assert proc.returncode == 130, err
-        assert "interrupted" in err and "resume" in err
-        deadline = time.time() + 5
-        while group_processes(proc.pid) and time.time() < deadline:
-            time.sleep(0.1)
-        assert group_processes(proc.pid) == []
-    finally:
-        _kill_group(proc)
-
-
-def test_sigterm_stops_the_campaign_like_ctrl_c(tmp_path):
-    """``kill PID`` (SIGTERM, to the campaign alone) stops it as Ctrl-C does: exit 143,
-    status.json "interrupted", no worker or command left, the store resumable. A campaign
-    started in the background by a script cannot get Ctrl-C at all (the shell ignores SIGINT
-    for it), so SIGTERM is how such a campaign is stopped."""
+@pytest.mark.parametrize("how", ["ctrl-c", "sigterm"])
+def test_ctrl_c_or_sigterm_stops_the_campaign_and_its_workers(tmp_path, how):
+    """Ctrl-C (SIGINT to the terminal's process group) and ``kill PID`` (SIGTERM to the
+    campaign alone) stop it alike: exit 130 / 143, status.json "interrupted", no worker or
+    command left, the store resumable. A campaign a script starts in the background cannot
+    get Ctrl-C at all (the shell ignores SIGINT for it), so SIGTERM is how it is stopped."""
     p = write_surface_campaign(tmp_path, args=("--sleep", "30"), extra="[bayes]\nbudget = 4\n")
     out = tmp_path / "out"
     proc = _start(p, out)
@@ -201,11 +183,14 @@ def test_sigterm_stops_the_campaign_like_ctrl_c(tmp_path):
         deadline = time.time() + 60
         while not (out / "status.json").is_file() and time.time() < deadline:
             time.sleep(0.1)                   # the strategy is running
-        time.sleep(2.0)
-        os.kill(proc.pid, signal.SIGTERM)
+        time.sleep(2.0)                       # the workers have started their commands
+        if how == "ctrl-c":
+            os.killpg(proc.pid, signal.SIGINT)    # what Ctrl-C in a terminal does
+        else:
+            os.kill(proc.pid, signal.SIGTERM)
         _, err = proc.communicate(timeout=30)
-        assert proc.returncode == 143, err
-        assert "terminated (SIGTERM)" in err and "resume" in err
+        assert proc.returncode == (130 if how == "ctrl-c" else 143), err
+        assert ("interrupted" if how == "ctrl-c" else "terminated (SIGTERM)") in err and "resume" in err
         assert json.loads((out / "status.json").read_text())["state"] == "interrupted"
         deadline = time.time() + 5
         while group_processes(proc.pid) and time.time() < deadline:
