@@ -53,14 +53,14 @@ def campaign_sets(folder: Path) -> tuple[dict[str, dict[str, float]], dict[str, 
     answer's verification runs at the top level (their result.json files)."""
     cal = json.loads((folder / "calibration.json").read_text())
     key_of = {f["name"]: f["key"] for f in cal["factors"]}
+    mf = cal["multifidelity"]
+    top = mf["levels"][-1]["name"]
     sets, runs = {}, {}
     for sol in cal.get("solutions") or []:
         if not sol.get("verified"):
             continue
         name = sol["target"]
         sets[name] = {key_of[n]: float(v) for n, v in sol["factors"].items()}
-        mf = cal["multifidelity"]
-        top = mf["levels"][-1]["name"]
         group = [r for r in mf["runs"] if r["kind"] == "verification" and r["target"] == name
                  and r["level"] == top and r["factors"] == sol["factors"]]
         runs[name] = [folder / "runs" / r["run_key"] / "result.json" for r in group]

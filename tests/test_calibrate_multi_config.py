@@ -191,7 +191,7 @@ def test_a_surface_the_lost_runs_leave_unfittable_is_explained():
     data = pd.DataFrame({"mu": [0.5, 0.7, 0.9, 0.7], "g": [0.03, 0.06, 0.045, 0.045],
                          "angle_deg": [44.8, float("nan"), 44.5, float("nan")]})
     ok = data[data["angle_deg"].notna()]
-    msg = _unfittable({"name": "funnel", "response": "angle_deg"}, "angle_deg", data, ok,
+    msg = _unfittable({"name": "funnel", "response": "angle_deg"}, data, ok,
                       InputError("term 'mu*g' is aliased"), ["mu", "g"])
     assert "2 of 4 response-surface runs gave no angle_deg" in msg
     assert "mu 0.7, g 0.06" in msg and "height_diameter_deg" in msg and "aliased" in msg

@@ -20,6 +20,7 @@ from matplotlib.figure import Figure
 from demcal.calibrate.report_html import fmt as _fmt
 from demcal.calibrate.report_html import table_html as _table_html
 from demcal.calibrate.store import RunStore
+from demcal.calibrate.uncertainty import per_target
 from demcal.jsonio import write_json
 
 RESPONSE = "aor_deg"
@@ -194,15 +195,13 @@ def write_report(res) -> Path:
 
     sections.append(noise_section(cal))
     # one record, or (multifidelity: one answer per target) one per target under by_target
-    ide = cal.get("identifiability")
-    for name, rec in ((ide.get("by_target") or {None: ide}).items() if ide else ()):
+    for name, rec in per_target(cal.get("identifiability")):
         png = f"identifiability_{_slug(name)}.png" if name else "identifiability.png"
         identifiability_plot(rec, out / png)
         figs.append((png, f"Identifiability ({name})" if name else "Identifiability"))
         sections.append(identifiability_section(rec, png, name))
-    ints = cal.get("intervals")
     samples = res.interval_samples_by_target or {None: res.interval_samples}
-    for name, rec in ((ints.get("by_target") or {None: ints}).items() if ints else ()):
+    for name, rec in per_target(cal.get("intervals")):
         X = samples.get(name)
         if X is None or not len(X):
             continue

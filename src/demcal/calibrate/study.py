@@ -126,7 +126,7 @@ def _fit_all(res: CampaignResult, data: pd.DataFrame, sel: list, reduce: bool) -
         try:
             r = fit_response_surface(ok, c, sel, reduce=reduce)
         except InputError as e:
-            raise InputError(_unfittable(t, c, data, ok, e, sel)) from None
+            raise InputError(_unfittable(t, data, ok, e, sel)) from None
         res.rsm_results[t["name"]] = r
         res.rsm_fit_data[t["name"]] = ok
         if len(res.rsm_results) > 1:
@@ -134,18 +134,15 @@ def _fit_all(res: CampaignResult, data: pd.DataFrame, sel: list, reduce: bool) -
     res.rsm_result = res.rsm_results[_targets(res)[0]["name"]]
 
 
-def _unfittable(t: dict, col: str, data: pd.DataFrame, ok: pd.DataFrame, err: Exception, sel: list) -> str:
+def _unfittable(t: dict, data: pd.DataFrame, ok: pd.DataFrame, err: Exception, sel: list) -> str:
     """Why a target's surface cannot be fitted, and what to do: usually runs without the
     response (a Gaussian angle refused on towers or domes) left the design too thin."""
     gone = data[~data.index.isin(ok.index)]
     msg = f"target {t['name']} ({t['response']}): {err}"
     if not len(gone):
         return msg
-    names = [getattr(f, "name", f) for f in sel]
-    shape = gone["heap_shape"] if "heap_shape" in gone.columns else None
-    where = "; ".join(", ".join(f"{n} {row[n]:.4g}" for n in names if n in gone.columns)
-                      + (f" ({shape[i]})" if shape is not None and isinstance(shape[i], str) else "")
-                      for i, row in gone.head(6).iterrows())
+    names = [n for n in (getattr(f, "name", f) for f in sel) if n in gone.columns]
+    where = "; ".join(", ".join(f"{n} {row[n]:.4g}" for n in names) for _, row in gone.head(6).iterrows())
     return (f"{msg}. {len(gone)} of {len(data)} response-surface runs gave no {t['response']} "
             f"(at {where}{'; ...' if len(gone) > 6 else ''}), and the other {len(ok)} cannot estimate "
             "the quadratic model. Narrow the factor box away from those runs, or calibrate a "

@@ -155,26 +155,25 @@ def multifidelity_uncertainty(res: CampaignResult, sur, names: list[str], lows: 
             res.notes.append("identifiability and intervals: the top level has no measured noise; not computed")
         return
     span = highs - lows
+
+    def predict(x: np.ndarray) -> np.ndarray:
+        mu, _ = sur.predict(((np.asarray(x, float) - lows) / span)[None, :])
+        return np.array([float(mu[0])])
+
+    def predict_unit(U: np.ndarray):
+        mu, sd = sur.predict(np.asarray(U, float))
+        return np.asarray(mu, float)[:, None], np.asarray(sd, float)[:, None]
+
     ide_by, int_by, draws_by = {}, {}, {}
     for s, t in zip(res.solutions, res.targets):
         if not s.get("factors"):
             continue
         x0 = np.array([s["factors"][n] for n in names], float)
-
-        def predict(x: np.ndarray) -> np.ndarray:
-            mu, _ = sur.predict(((np.asarray(x, float) - lows) / span)[None, :])
-            return np.array([float(mu[0])])
-
         rep = identifiability(predict, x0, names, lows, highs, [t["name"]], [noise_top_sd])
         ide_by[t["name"]] = {**rep.record(), "at": {n: float(v) for n, v in zip(names, x0)},
                              "noise_sd": {t["name"]: noise_top_sd},
                              "surrogate": "multi-fidelity (AR1) Gaussian process, top level"}
         tsd = _target_sd(t, noise_top_sd)
-
-        def predict_unit(U: np.ndarray):
-            mu, sd = sur.predict(np.asarray(U, float))
-            return np.asarray(mu, float)[:, None], np.asarray(sd, float)[:, None]
-
         lp = gaussian_logpost(predict_unit, [t["value"]], [tsd])
         draws, acc = metropolis(lp, (x0 - lows) / span, len(names), seed=seed)
         actual = lows + draws * span
@@ -192,3 +191,12 @@ def multifidelity_uncertainty(res: CampaignResult, sur, names: list[str], lows: 
     res.intervals = {**int_by[first], "target": first, "by_target": int_by}
     res.interval_samples = draws_by[first]
     res.interval_samples_by_target = draws_by
+
+
+def per_target(rec: dict | None) -> list[tuple[str | None, dict]]:
+    """The records of ``calibration.json`` → ``identifiability`` or ``intervals`` as
+    (target, record) pairs: one per target where a strategy gives each target its own
+    (``by_target``, multifidelity), else the one record with target ``None``."""
+    if not rec:
+        return []
+    return list((rec.get("by_target") or {None: rec}).items())

@@ -35,6 +35,7 @@ def calibrate(
     1 completed but not verified, 2 bad input or a simulator that could not run."""
     from demcal.calibrate.bond import bond_number_lines
     from demcal.calibrate.campaign import run_campaign
+    from demcal.calibrate.uncertainty import per_target
     from demcal.cli._paths import out_dir
     from demcal.errors import SimulationError
 
@@ -146,15 +147,13 @@ def calibrate(
     for name, nb in (cal.get("noise_by_target") or {}).items():
         if nb.get("sd") is not None:
             console.print(f"  {name}: noise sd {nb['sd']:.3g} ({nb['dof']} dof)")
-    ide = cal.get("identifiability")
-    for name, rec in ((ide.get("by_target") or {None: ide}).items() if ide else ()):
+    for name, rec in per_target(cal.get("identifiability")):
         sv = ", ".join(f"{v:.3g}" for v in rec["singular_values"])
         words = "; ".join(u["words"] for u in rec["unresolved"])
         console.print(f"identifiability{f' ({name})' if name else ''}: {rec['n_unresolved']} unresolved "
                       f"direction(s) of {len(rec['factors'])} (singular values {sv})"
                       + (f": {words}" if words else ""), soft_wrap=True)
-    iv = cal.get("intervals")
-    for name, rec in ((iv.get("by_target") or {None: iv}).items() if iv else ()):
+    for name, rec in per_target(cal.get("intervals")):
         if rec.get("factors"):
             console.print(f"{100 * rec['level']:.0f} % credible intervals{f' ({name})' if name else ''}: "
                           + "; ".join(f"{n} {f['low']:.4g}–{f['high']:.4g}" for n, f in rec["factors"].items()),
