@@ -231,3 +231,40 @@ def test_a_configuration_refused_with_out_existing_leaves_nothing(tmp_path):
     r = _calibrate(p, out)
     _one_line_error(r, "bayes.budget 2 is below the 3 runs one point costs")
     assert sorted(x.name for x in out.iterdir()) == ["mine.txt"]
+
+
+def test_sigusr1_stops_after_the_runs_in_flight_and_the_campaign_resumes(tmp_path):
+    """``kill -USR1 PID`` (or Slurm's ``--signal=USR1@600``) lets the runs in flight finish,
+    records them, starts no other, and exits 138 with status "interrupted"; the same command
+    again reuses those runs."""
+    from demcal.calibrate.store import RunStore
+
+    p = write_surface_campaign(tmp_path, args=("--sleep", "3"), extra="[bayes]\nbudget = 4\n")
+    out = tmp_path / "out"
+    proc = _start(p, out)
+    try:
+        _wait_for_lock(out, proc)
+        deadline = time.time() + 60
+        while not (out / "status.json").is_file() and time.time() < deadline:
+            time.sleep(0.1)
+        time.sleep(1.0)                       # the first runs are submitted
+        os.kill(proc.pid, signal.SIGUSR1)
+        _, err = proc.communicate(timeout=90)
+        assert proc.returncode == 138, err
+        assert "after the runs in flight" in err and "resume" in err
+        status = json.loads((out / "status.json").read_text())
+        assert status["state"] == "interrupted" and "SIGUSR1" in status["note"]
+        with RunStore(out / "runs.sqlite") as store:
+            done = store.count("done")
+        # one run per worker was in flight (2 workers, fewer on a 1-core machine); the
+        # batch's other runs were never started
+        assert 1 <= done <= 2 < status["planned"]
+        deadline = time.time() + 5
+        while group_processes(proc.pid) and time.time() < deadline:
+            time.sleep(0.1)
+        assert group_processes(proc.pid) == []
+    finally:
+        _kill_group(proc)
+    r = _calibrate(p, out, "--json", timeout=180)
+    assert r.returncode in (0, 1), r.stderr
+    assert json.loads(r.stdout)["bookkeeping"]["reused"] >= done

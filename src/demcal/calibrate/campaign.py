@@ -25,7 +25,7 @@ from pathlib import Path
 
 from demcal.calibrate.context import RESPONSE, CampaignResult, Context, StageRuns  # noqa: F401
 from demcal.calibrate.lock import OutDirLock
-from demcal.calibrate.runner import open_executor
+from demcal.calibrate.runner import StopRequested, StopSwitch, open_executor
 from demcal.calibrate.runs import FailureWatch, SimulatorFailed, factor_objects
 from demcal.calibrate.status import CampaignStatus
 from demcal.calibrate.store import RunStore
@@ -51,7 +51,8 @@ def run_campaign(path: str | Path, out_dir: str | Path, *, scheduler: str | None
                  progress: bool = True, write_report: bool = True,
                  connect_timeout: float = 10.0,
                  on_checked: Callable[[CampaignConfig, Path], None] | None = None,
-                 on_warning: Callable[[str], None] | None = None) -> CampaignResult:
+                 on_warning: Callable[[str], None] | None = None,
+                 stop: StopSwitch | None = None) -> CampaignResult:
     """Run (or resume) the campaign of ``path`` in ``out_dir``; returns its results.
 
     ``out_dir/runs.sqlite`` is the run store, ``out_dir/runs/<key>/`` each run's files;
@@ -67,6 +68,11 @@ def run_campaign(path: str | Path, out_dir: str | Path, *, scheduler: str | None
     runs: :class:`~demcal.calibrate.runs.FailureWatch`) ends the campaign early with the
     verdict ``failed`` (``res.failure`` holds the first error and its stderr's tail); it is
     not raised. ``OUT/status.json`` follows the campaign (:mod:`demcal.calibrate.status`).
+
+    ``stop``: a :class:`~demcal.calibrate.runner.StopSwitch`; once it is set the runs in
+    flight finish and are recorded, no other starts, and
+    :class:`~demcal.calibrate.runner.StopRequested` is raised (status "interrupted", the
+    store resumes).
     """
     cfg, here = load_checked_campaign(path)
     strategy = get_strategy(cfg.strategy)
@@ -85,7 +91,8 @@ def run_campaign(path: str | Path, out_dir: str | Path, *, scheduler: str | None
     code_version = store_code_version()
     return _run_locked(path, out, cfg, here, strategy, targets, code_version,
                        scheduler=scheduler, progress=progress, write_report=write_report,
-                       connect_timeout=connect_timeout, on_checked=on_checked, on_warning=on_warning)
+                       connect_timeout=connect_timeout, on_checked=on_checked, on_warning=on_warning,
+                       stop=stop)
 
 
 def _snapshot(out: Path) -> set[str] | None:
@@ -124,9 +131,10 @@ def _clean_refused(out: Path, before: set[str] | None) -> None:
 
 def _run_locked(path, out: Path, cfg: CampaignConfig, here: Path, strategy, targets: list[dict],
                 code_version: str, *, scheduler, progress, write_report, connect_timeout,
-                on_checked, on_warning) -> CampaignResult:
+                on_checked, on_warning, stop=None) -> CampaignResult:
     before = _snapshot(out)
-    with open_executor(workers=cfg.workers, scheduler=scheduler, connect_timeout=connect_timeout) as ex, \
+    with open_executor(workers=cfg.workers, scheduler=scheduler, connect_timeout=connect_timeout,
+                       stop=stop) as ex, \
             OutDirLock(out):
         try:
             return _run_held(path, out, cfg, here, strategy, targets, code_version, ex,
@@ -173,6 +181,9 @@ def _run_held(path, out: Path, cfg: CampaignConfig, here: Path, strategy, target
                 res.runs = {"reused": 0, "ran": exc.runs - exc.failed, "failed": exc.failed,
                             "wall_time_s": 0.0}
             store.forget_failed()   # the rerun, once the simulator is fixed, retries them
+        except StopRequested as exc:
+            status.write(state="interrupted", note=f"stopped between runs ({exc}); the store resumes")
+            raise
         except KeyboardInterrupt:
             status.write(state="interrupted")
             raise

@@ -48,6 +48,33 @@ class BatchOutcome:
     timings: list[float | None] = field(default_factory=list)
 
 
+class StopRequested(KeyboardInterrupt):
+    """The campaign stopped because a :class:`StopSwitch` was set: the runs in flight
+    finished and were recorded, no new run was started, and the store resumes. A
+    ``KeyboardInterrupt`` so that it passes through the strategies as Ctrl-C does."""
+
+
+@dataclass
+class StopSwitch:
+    """Asks a campaign to stop at the next run boundary: runs in flight finish and are
+    recorded, none is started after it (``demcal calibrate`` sets it on SIGUSR1, the warning
+    a batch system such as Slurm sends before its time limit). ``request`` only sets a flag,
+    so a signal handler may call it."""
+
+    requested: bool = False
+    reason: str = "a stop was requested"
+
+    def request(self, reason: str | None = None) -> None:
+        self.requested = True
+        if reason:
+            self.reason = reason
+
+    def check(self) -> None:
+        """Raise :class:`StopRequested` if a stop was asked for."""
+        if self.requested:
+            raise StopRequested(self.reason)
+
+
 WATCHDOG_PERIOD_S = 0.5
 
 
@@ -67,6 +94,8 @@ def _worker_init(parent_pid: int | None = None) -> None:
     from demcal.scenes.command import set_parent_death_signal
 
     set_parent_death_signal(signal.SIGKILL)
+    if hasattr(signal, "SIGUSR1"):   # the campaign's "stop after the runs in flight", if sent to
+        signal.signal(signal.SIGUSR1, signal.SIG_IGN)   # the whole group, must not kill a run
     if os.getppid() != parent_pid:   # the parent died before the signal was armed
         os._exit(1)
 
@@ -195,6 +224,9 @@ def run_batch(specs: Sequence[RunSpec], store: RunStore, runs_dir: str | Path, *
             if on_result is not None:
                 on_result(i, summary, error)
 
+    stop = getattr(executor, "stop", None)
+    if stop is not None:
+        stop.check()   # asked to stop between batches: start nothing
     with bar:
         task = bar.add_task(description, total=len(specs), completed=n_done_before,
                             info=f"{n_done_before} reused" if n_done_before else "")
@@ -269,11 +301,14 @@ class LocalExecutor(Executor):
     """A spawn-context process pool, started on first use and kept for later batches.
 
     Its workers die with this process (:func:`_worker_init`); Ctrl-C or any error stops the
-    runs in flight (they are lost, nothing else is) and the pool with them.
+    runs in flight (they are lost, nothing else is) and the pool with them. At most
+    ``workers`` runs are submitted at a time, so that a ``stop`` switch set during a batch
+    lets the runs in flight finish and starts no other (:class:`StopRequested` then).
     """
 
-    def __init__(self, workers: int | None = None):
+    def __init__(self, workers: int | None = None, stop: StopSwitch | None = None):
         self.workers, self.note = capped_workers(workers)
+        self.stop = stop
         self._pool = None
 
     def _ensure(self):
@@ -292,24 +327,34 @@ class LocalExecutor(Executor):
         from demcal.errors import SimulationError
 
         pool = self._ensure()
+        queue = list(todo)
+        futures: dict = {}
+        pending: set = set()
         try:
-            futures = {pool.submit(run_one, specs[idx[0]].scene, specs[idx[0]].config,
-                                   str(runs_dir / k[:16])): k for k, idx in todo.items()}
-            pending = set(futures)
-            while pending:
+            while True:
+                while queue and len(pending) < self.workers and not (self.stop and self.stop.requested):
+                    k = queue.pop(0)
+                    spec = specs[todo[k][0]]
+                    fut = pool.submit(run_one, spec.scene, spec.config, str(runs_dir / k[:16]))
+                    futures[fut] = k
+                    pending.add(fut)
+                if not pending:
+                    break
                 done, pending = wait(pending, return_when=FIRST_COMPLETED)
                 for fut in done:
-                    k = futures[fut]
+                    k = futures.pop(fut)
                     try:
                         _finish(fut, k, len(todo[k]), record, bar, task)
                     except BrokenProcessPool:
                         raise SimulationError("a worker process died (killed or out of memory); "
                                               "rerun the campaign to resume") from None
         except BaseException:
-            self._stop()
+            self._terminate()
             raise
+        if queue and self.stop is not None:
+            self.stop.check()   # the runs in flight are recorded; the rest wait for the resume
 
-    def _stop(self) -> None:
+    def _terminate(self) -> None:
         pool, self._pool = self._pool, None
         if pool is None:
             return
@@ -326,8 +371,9 @@ class LocalExecutor(Executor):
 class DaskExecutor(Executor):
     """Runs submitted to a Dask scheduler; results come back to this process."""
 
-    def __init__(self, client):
+    def __init__(self, client, stop: StopSwitch | None = None):
         self.client = client
+        self.stop = stop   # checked between batches: a batch submitted to the cluster finishes
 
     def run(self, todo, specs, runs_dir, record, bar, task) -> None:
         from distributed import as_completed
@@ -347,15 +393,17 @@ class DaskExecutor(Executor):
 
 
 def open_executor(*, workers: int | None = None, scheduler: str | None = None,
-                  connect_timeout: float = 10.0) -> Executor:
+                  connect_timeout: float = 10.0, stop: StopSwitch | None = None) -> Executor:
     """Local processes, or (``scheduler`` given) a connection to that Dask scheduler.
 
     An address that does not answer, or answers but is not a Dask scheduler, is an
-    :class:`~demcal.errors.InputError` within ``connect_timeout``.
+    :class:`~demcal.errors.InputError` within ``connect_timeout``. ``stop``: a
+    :class:`StopSwitch` the executor obeys at run boundaries (locally) or between batches
+    (Dask: what was submitted to the cluster finishes).
     """
     if scheduler:
-        return DaskExecutor(_dask_client(scheduler, connect_timeout))
-    return LocalExecutor(workers)
+        return DaskExecutor(_dask_client(scheduler, connect_timeout), stop=stop)
+    return LocalExecutor(workers, stop=stop)
 
 
 def probe_dask_scheduler(address: str, timeout: float = 10.0) -> None:

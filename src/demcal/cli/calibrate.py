@@ -22,6 +22,28 @@ def _stop_on_sigterm() -> None:
     signal.signal(signal.SIGTERM, handler)
 
 
+#: Exit status of a campaign stopped by SIGUSR1 once its runs in flight finished (128 + 10,
+#: the shell's convention for a signal, as 130 for Ctrl-C and 143 for SIGTERM).
+EXIT_STOPPED = 138
+
+
+def _stop_on_sigusr1(switch) -> None:
+    """SIGUSR1: finish the runs in flight, start no other, then stop (resumable). Slurm sends
+    it ahead of a job's time limit with ``--signal=USR1@600``; by hand, ``kill -USR1 PID``."""
+    import signal
+
+    if not hasattr(signal, "SIGUSR1"):   # not on Windows
+        return
+
+    def handler(signum, frame):
+        if not switch.requested:
+            typer.echo("SIGUSR1: stopping once the runs in flight have finished (no new run starts); "
+                       "SIGTERM stops now", err=True)
+        switch.request("SIGUSR1")
+
+    signal.signal(signal.SIGUSR1, handler)
+
+
 def calibrate(
     campaign: Path = typer.Argument(..., help="Campaign file (TOML); see examples/campaign_demo.toml."),
     out: Path = typer.Option(..., "--out", help="Campaign folder: run store, runs, report (resumes if it exists)."),
@@ -32,15 +54,20 @@ def calibrate(
     """Run (or resume) a calibration campaign: target AoR → the study's pipeline (screening →
     Box-Behnken → response surface → optimizer → replicated verification → refinement rounds)
     or a sequential Bayesian design → report. The last line is the verdict; exit 0 verified,
-    1 completed but not verified, 2 bad input or a simulator that could not run."""
+    1 completed but not verified, 2 bad input or a simulator that could not run; stopped
+    early, 130 (Ctrl-C) or 143 (SIGTERM: runs in flight lost) or 138 (SIGUSR1: runs in flight
+    finished first), all resumable."""
     from demcal.calibrate.bond import bond_number_lines
     from demcal.calibrate.campaign import run_campaign
+    from demcal.calibrate.runner import StopRequested, StopSwitch
     from demcal.calibrate.uncertainty import per_target
     from demcal.cli._paths import out_dir
     from demcal.errors import SimulationError
 
     out_dir(out, "--out")
     _stop_on_sigterm()
+    switch = StopSwitch()
+    _stop_on_sigusr1(switch)
 
     def bond_numbers(cfg, here) -> None:   # stderr: --json keeps stdout clean
         for line in bond_number_lines(cfg, here):
@@ -51,10 +78,14 @@ def calibrate(
 
     try:
         res = run_campaign(campaign, out, scheduler=scheduler, progress=True, on_checked=bond_numbers,
-                           on_warning=warn)
+                           on_warning=warn, stop=switch)
     except SimulationError as exc:   # e.g. a worker process died: resumable, not a user mistake
         typer.echo(f"error: {exc}", err=True)
         raise typer.Exit(1) from None
+    except StopRequested as exc:
+        typer.echo(f"stopped ({exc}) after the runs in flight: the finished runs are in "
+                   f"{out / 'runs.sqlite'}; run the same command again to resume", err=True)
+        raise typer.Exit(EXIT_STOPPED) from None
     except KeyboardInterrupt as exc:
         why = "terminated (SIGTERM)" if isinstance(exc, Terminated) else "interrupted"
         typer.echo(f"{why}: the finished runs are in {out / 'runs.sqlite'}; "
