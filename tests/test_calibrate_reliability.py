@@ -145,6 +145,23 @@ def _wait_for_lock(out: Path, proc, timeout=60.0):
     raise AssertionError("the campaign did not take the lock")
 
 
+def _wait_for_runs(out: Path, proc, settle: float) -> None:
+    """Until the campaign holds its folder and its strategy runs (status.json), then
+    ``settle`` s more for its first runs to start."""
+    _wait_for_lock(out, proc)
+    deadline = time.time() + 60
+    while not (out / "status.json").is_file() and time.time() < deadline:
+        time.sleep(0.1)
+    time.sleep(settle)
+
+
+def _assert_none_left(proc, timeout: float = 5.0) -> None:
+    deadline = time.time() + timeout
+    while group_processes(proc.pid) and time.time() < deadline:
+        time.sleep(0.1)
+    assert group_processes(proc.pid) == []
+
+
 def _kill_group(proc):
     try:
         os.killpg(proc.pid, signal.SIGKILL)
@@ -179,11 +196,7 @@ def test_ctrl_c_or_sigterm_stops_the_campaign_and_its_workers(tmp_path, how):
     out = tmp_path / "out"
     proc = _start(p, out)
     try:
-        _wait_for_lock(out, proc)
-        deadline = time.time() + 60
-        while not (out / "status.json").is_file() and time.time() < deadline:
-            time.sleep(0.1)                   # the strategy is running
-        time.sleep(2.0)                       # the workers have started their commands
+        _wait_for_runs(out, proc, 2.0)        # the workers have started their commands
         if how == "ctrl-c":
             os.killpg(proc.pid, signal.SIGINT)    # what Ctrl-C in a terminal does
         else:
@@ -192,10 +205,7 @@ def test_ctrl_c_or_sigterm_stops_the_campaign_and_its_workers(tmp_path, how):
         assert proc.returncode == (130 if how == "ctrl-c" else 143), err
         assert ("interrupted" if how == "ctrl-c" else "terminated (SIGTERM)") in err and "resume" in err
         assert json.loads((out / "status.json").read_text())["state"] == "interrupted"
-        deadline = time.time() + 5
-        while group_processes(proc.pid) and time.time() < deadline:
-            time.sleep(0.1)
-        assert group_processes(proc.pid) == []
+        _assert_none_left(proc)
     finally:
         _kill_group(proc)
 
@@ -243,11 +253,7 @@ def test_sigusr1_stops_after_the_runs_in_flight_and_the_campaign_resumes(tmp_pat
     out = tmp_path / "out"
     proc = _start(p, out)
     try:
-        _wait_for_lock(out, proc)
-        deadline = time.time() + 60
-        while not (out / "status.json").is_file() and time.time() < deadline:
-            time.sleep(0.1)
-        time.sleep(1.0)                       # the first runs are submitted
+        _wait_for_runs(out, proc, 1.0)        # the first runs are submitted
         os.kill(proc.pid, signal.SIGUSR1)
         _, err = proc.communicate(timeout=90)
         assert proc.returncode == 138, err
@@ -259,10 +265,7 @@ def test_sigusr1_stops_after_the_runs_in_flight_and_the_campaign_resumes(tmp_pat
         # one run per worker was in flight (2 workers, fewer on a 1-core machine); the
         # batch's other runs were never started
         assert 1 <= done <= 2 < status["planned"]
-        deadline = time.time() + 5
-        while group_processes(proc.pid) and time.time() < deadline:
-            time.sleep(0.1)
-        assert group_processes(proc.pid) == []
+        _assert_none_left(proc)
     finally:
         _kill_group(proc)
     r = _calibrate(p, out, "--json", timeout=180)
