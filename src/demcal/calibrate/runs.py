@@ -98,18 +98,26 @@ def response_of(summary: dict | None, which: str) -> float:
     return float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) else math.nan
 
 
+def poured(summary: dict) -> int:
+    """How many spheres the run poured: ``n_inserted`` where the scene reports it (a feed
+    stopped by the rim rule pours fewer than ``n_particles``, the most it may feed: the
+    paper preset's flowing heaps stop near 15 000 of 60 000), else ``n_particles``."""
+    n = summary.get("n_inserted")
+    if isinstance(n, int) and not isinstance(n, bool) and n > 0:
+        return n
+    return int(summary.get("n_particles") or 0)
+
+
 def is_heap(summary: dict | None, min_fraction: float) -> bool:
-    """Did enough spheres stay on the disc to call it a heap? (Scenes that report no sphere
-    counts, e.g. a command's result.json, are taken at their word.)"""
+    """Did enough of the poured spheres stay on the disc to call it a heap? (Scenes that
+    report no sphere counts, e.g. a command's result.json, are taken at their word.)"""
     if summary is None:
         return False
     if "n_particles" not in summary or "n_heap" not in summary:
         return True
-    n, n_heap = summary.get("n_particles") or 0, summary.get("n_heap") or 0
+    n, n_heap = poured(summary), summary.get("n_heap") or 0
     return n > 0 and n_heap >= min_fraction * n
 
-
-_is_heap = is_heap   # the name the campaign used before the split
 
 
 def why_missing(summary: dict | None, error: str | None, which: str, min_fraction: float,
@@ -119,7 +127,7 @@ def why_missing(summary: dict | None, error: str | None, which: str, min_fractio
     if summary is None:
         return f"run failed: {error or 'error'}"
     if not is_heap(summary, min_fraction):
-        return (f"no heap: {summary.get('n_heap')} of {summary.get('n_particles')} spheres stayed "
+        return (f"no heap: {summary.get('n_heap')} of {poured(summary)} poured spheres stayed "
                 f"on the disc (min_heap_fraction {min_fraction:g})")
     from demcal.config.campaign import PROFILE_RESPONSE
 
