@@ -119,7 +119,6 @@ def is_heap(summary: dict | None, min_fraction: float) -> bool:
     return n > 0 and n_heap >= min_fraction * n
 
 
-
 def why_missing(summary: dict | None, error: str | None, which: str, min_fraction: float,
                 derived: str | None = None) -> str | None:
     """Why a run has no ``which`` response (None when it has one); ``derived``: the reason a
