@@ -105,7 +105,13 @@ def test_both_targets_verified_within_the_top_level_budget(campaigns):
         mf = cal["multifidelity"]
         assert mf["runs_per_level"]["top"] <= 12
         assert mf["rho"] and all(0.05 <= r["rho"] <= 5 for r in mf["rho"])
-        assert (out / "report.html").read_text().count("Multi-fidelity design") == 1
+        # the cheap level is a smooth quadratic plus 0.5° of noise: its GP predicts each run
+        # from the others well, and to about the noise
+        fit = mf["cheap_fit"]
+        assert fit["runs"] == mf["runs_per_level"]["cheap"] and fit["loo_q2"] > 0.8
+        assert 0.2 < fit["loo_rmse_deg"] < 2.0
+        html = (out / "report.html").read_text()
+        assert html.count("Multi-fidelity design") == 1 and "Q² = " in html
         assert "verdict: verified" in r.stdout
 
 

@@ -44,7 +44,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from demcal.calibrate.context import CampaignResult, Context
-from demcal.calibrate.multifidelity import AR1Surrogate, misfit_ei
+from demcal.calibrate.multifidelity import AR1Surrogate, loo_predictions, misfit_ei, predictive_r2
 from demcal.calibrate.runner import RunSpec
 from demcal.calibrate.runs import is_heap, response_of, run_specs_batch, why_missing
 from demcal.calibrate.verdict import next_step_for, pooled_noise, verify
@@ -76,6 +76,7 @@ class MFRun:
     reason: str | None = None
     key: str = ""
     wall_time_s: float | None = None
+    heap_shape: str | None = None    # the scene's word for the heap (heap, tower, dome, ...)
 
 
 @dataclass
@@ -250,6 +251,8 @@ def run_multifidelity(ctx: Context, res: CampaignResult) -> dict:
             r.y = _json_float(v)
             r.reason = why_missing(s, e, resp, cfg.min_heap_fraction)
             r.key = key
+            shape = s.get("heap_shape") if isinstance(s, dict) else None
+            r.heap_shape = shape if isinstance(shape, str) else None
             wt = (s or {}).get("wall_time_s") if isinstance(s, dict) else None
             r.wall_time_s = float(wt) if isinstance(wt, (int, float)) and math.isfinite(wt) else (
                 float(t) if isinstance(t, (int, float)) else None)
@@ -510,7 +513,7 @@ def _finish(ctx, res, state: MFState, targets, names, lows, highs, done, noise_c
              "target": targets[r.target]["name"] if r.target is not None else None,
              "verifies": r.verifies, "seed": r.seed, "factors": r.values,
              "response_deg": r.y if math.isfinite(r.y) else None, "wall_time_s": r.wall_time_s,
-             "run_key": r.key[:16]} for r in state.runs]
+             "heap_shape": r.heap_shape, "run_key": r.key[:16]} for r in state.runs]
     best = None
     if solutions and solutions[0]["factors"] is not None:
         s0 = solutions[0]
@@ -518,8 +521,22 @@ def _finish(ctx, res, state: MFState, targets, names, lows, highs, done, noise_c
                 "response": {s["target"]: (s["verification"] or {}).get("mean_deg") for s in solutions}}
     return {"best": best,
             "multifidelity": {"levels": [lv.model_dump() for lv in levels], "stop_reason": stop_reason,
+                              "cheap_fit": _cheap_fit(state, sur),
                               "runs_per_level": counts, "cpu_s_per_level": cpu, "costs": _costs(ctx.cfg, state),
                               "rho": state.rho, "runs": runs, "solutions": solutions}}
+
+
+def _cheap_fit(state: MFState, sur: Surrogate | None) -> dict | None:
+    """How well the cheap level's GP predicts its own runs, each left out in turn: Q² (the
+    predicted R² of a response surface) and the RMS of those leave-one-out errors."""
+    runs = state.level_runs(CHEAP)
+    if sur is None or len(runs) < 3:
+        return None
+    y = np.array([r.y for r in runs])
+    mu, _ = loo_predictions(sur.s.gp_cheap)
+    q2 = predictive_r2(y, mu)
+    return {"runs": len(runs), "loo_q2": q2 if math.isfinite(q2) else None,
+            "loo_rmse_deg": float(np.sqrt(np.mean((y - mu) ** 2)))}
 
 
 STRATEGY = MultiFidelityStrategy()

@@ -65,6 +65,23 @@ def correction_plot(state, surrogate, path, level_names) -> None:
     fig.savefig(path, dpi=110)
 
 
+def shape_counts(runs: list[dict], levels: list[str]) -> pd.DataFrame | None:
+    """Per level: runs with a response, and the runs without one by ``heap_shape``
+    (None when every run has a response)."""
+    missing = [r for r in runs if r.get("response_deg") is None]
+    if not missing:
+        return None
+    shapes = sorted({r.get("heap_shape") or "failed" for r in missing})
+    rows = []
+    for n in levels:
+        mine = [r for r in runs if r["level"] == n]
+        row = {"level": n, "runs": len(mine), "with a response": sum(r.get("response_deg") is not None for r in mine)}
+        for sh in shapes:
+            row[sh] = sum(r.get("response_deg") is None and (r.get("heap_shape") or "failed") == sh for r in mine)
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
 def fidelity_section(res, figs: list) -> str:
     """HTML for the multi-fidelity strategy (and its CSV and figures)."""
     cal = res.calibration or {}
@@ -83,6 +100,15 @@ def fidelity_section(res, figs: list) -> str:
              f"f<sub>{html.escape(levels[1])}</sub>(x) = ρ·f<sub>{html.escape(levels[0])}</sub>(x) + δ(x) "
              "(Kennedy &amp; O'Hagan 2000), averaged over ρ by its likelihood.</p>",
              _table(pd.DataFrame(lv_rows))]
+    fit = mf.get("cheap_fit") or {}
+    if fit.get("loo_q2") is not None:
+        parts.append(f"<p>The {html.escape(levels[0])} level's Gaussian process predicts each of its "
+                     f"{fit['runs']} runs from the others with Q² = {fit['loo_q2']:.3f} (leave-one-out "
+                     f"R², Rasmussen &amp; Williams 2006 eq. 5.12; RMS error {fit['loo_rmse_deg']:.2f}°).</p>")
+    shapes = shape_counts(mf.get("runs", []), levels)
+    if shapes is not None:
+        parts.append("<p>Runs without a response, by the heap's shape (a tower or a dome has no "
+                     "Gaussian angle: docs/aor.md):</p>" + _table(shapes))
     if mf.get("rho"):
         rho_plot(mf["rho"], out / "fidelity_rho.png")
         figs.append(("fidelity_rho.png", "ρ per round"))

@@ -212,6 +212,8 @@ def _print_multifidelity(console, cal: dict) -> None:
     console.print("levels: " + "; ".join(f"{n} {mf['runs_per_level'].get(n, 0)} runs, "
                                          f"{mf['cpu_s_per_level'].get(n, 0.0):.0f} CPU-s" for n in levels)
                   + (f"; ρ {mf['rho'][-1]['rho']:.3g}" if mf.get("rho") else "")
+                  + (f"; {levels[0]} fit Q² {mf['cheap_fit']['loo_q2']:.2f} (leave-one-out)"
+                     if (mf.get("cheap_fit") or {}).get("loo_q2") is not None else "")
                   + f"; {mf['stop_reason']}")
     sols = mf.get("solutions") or []
     if not sols or all(s.get("factors") is None for s in sols):
