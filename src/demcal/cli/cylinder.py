@@ -30,39 +30,20 @@ def cylinder(
 
         typer.echo(dumps(result_summary(res)))
         return
-    from rich.console import Console
-    from rich.table import Table
+    from demcal.cli._heap_table import angle_rows, bond_row, fmt, print_table, steps_row
 
-    def f(x, fmt, unit=""):
-        return "n/a" if x is None or x != x else format(x, fmt) + unit
-
-    table = Table(title=f"lifting cylinder — {out}")
-    table.add_column("quantity")
-    table.add_column("value", justify="right")
     rows = [
-        ("AoR (Gaussian, mean of flanks)", f(res.angle_deg, ".2f", "°")),
-        ("left / right flank", f"{f(res.left_deg, '.2f', '°')} / {f(res.right_deg, '.2f', '°')}"),
-        ("fit R²", f(res.r_squared, ".4f")),
-        ("heap shape", res.heap_shape),
-        ("AoR (height/diameter)", f(res.height_diameter_deg, ".2f", "°")),
-        ("AoR (line fit, 20-80 % of the height)", f(res.line_fit_deg, ".2f", "°")),
-        ("bulk density in the tube", f(res.bulk_density_kg_m3, ".1f", " kg/m³")
-         + f" (fill {f(res.fill_height_mm, '.1f', ' mm')} high)"),
+        *angle_rows(res),
+        ("bulk density in the tube", fmt(res.bulk_density_kg_m3, ".1f", " kg/m³")
+         + f" (fill {fmt(res.fill_height_mm, '.1f', ' mm')} high)"),
         ("particles: start / heap / ran off / in tube",
          f"{res.n_particles} / {res.n_heap} / {res.n_removed} / {res.n_in_tube}"),
-        ("Bond number (particle-particle / particle-wall)",
-         f"{f(res.bond_number.get('particle_particle'), '.3g')} / "
-         f"{f(res.bond_number.get('particle_wall'), '.3g')}"),
+        bond_row(res),
         ("stopped because", res.stopped_because),
-        ("simulated time", f"{res.simulated_time_s:.3f} s in {res.steps} steps of {res.dt_s:.3g} s"),
-        ("wall time", f"{res.wall_time_s:.1f} s"),
+        steps_row(res),
+        ("wall time", f"{fmt(res.wall_time_s, '.1f', ' s')}"),
     ]
-    for k, v in rows:
-        table.add_row(k, v)
-    console = Console()
-    console.print(table)
-    for note in res.notes:
-        console.print(f"[yellow]note:[/yellow] {note}")
+    print_table(f"lifting cylinder — {out}", rows, res.notes)
 
 
 def register(app: typer.Typer) -> None:
