@@ -50,3 +50,63 @@ def test_runs_without_a_response_are_counted_by_shape_per_level():
     assert t.loc["quick"].to_dict() == {"runs": 18, "with a response": 9, "dome": 2, "failed": 0, "tower": 7}
     assert t.loc["paper"].to_dict() == {"runs": 3, "with a response": 1, "dome": 1, "failed": 1, "tower": 0}
     assert shape_counts(runs[:9], ["quick"]) is None
+
+
+def _pair(n_top: int, average: bool, seed: int = 4):
+    from demcal.calibrate.multifidelity import AR1Surrogate
+
+    rng = np.random.default_rng(seed)
+    Xc, Xe = rng.random((20, 3)), rng.random((n_top, 3))
+    f = lambda X: 40 + 6 * X[:, 0] - 3 * X[:, 1] ** 2 + 2 * X[:, 0] * X[:, 2]   # noqa: E731
+    yc = 0.8 * f(Xc) + 5 + rng.normal(0, 0.3, len(Xc))
+    ye = f(Xe) + rng.normal(0, 0.3, len(Xe))
+    return AR1Surrogate.fit(Xc, yc, Xe, ye, seed=0, average=average)
+
+
+@pytest.mark.parametrize("n_top, average", [(0, True), (5, False), (5, True)])
+def test_the_fast_predictor_gives_the_surrogates_numbers(n_top, average):
+    """The report's samplers use a closure over the fitted GPs instead of scikit-learn's
+    predict: the same means and latent sds (to rounding), cheap level alone, one ρ, or the
+    mixture over ρ."""
+    sur = _pair(n_top, average)
+    assert (sur.gp_delta is not None) == (n_top > 0) and bool(sur.mixture) == (average and n_top > 0)
+    C = np.random.default_rng(9).random((64, 3))
+    mu, sd = sur.predict(C)
+    mu_f, sd_f = sur.fast_predict()(C)
+    np.testing.assert_allclose(mu_f, mu, rtol=0, atol=1e-8)
+    np.testing.assert_allclose(sd_f, sd, rtol=1e-6, atol=1e-8)
+
+
+def test_the_strategy_surrogate_with_one_top_run_is_shifted_alike():
+    from demcal.calibrate.multifidelity_strategy import CHEAP, TOP, MFRun, MFState, Surrogate
+
+    rng = np.random.default_rng(2)
+    st = MFState()
+    for i, x in enumerate(rng.random((15, 3))):
+        st.runs.append(MFRun(i, 0, CHEAP, "initial", x, {}, i, y=float(30 + 10 * x[0] + 4 * x[1] * x[2])))
+    st.runs.append(MFRun(15, 1, TOP, "start", np.array([0.5, 0.5, 0.5]), {}, 15, y=25.0))
+    sur = Surrogate(st, seed=0, noise_top_sd=0.5)
+    assert sur.n_top == 1 and sur.shift < -5          # the one top run sits ~11° below the cheap level
+    C = rng.random((40, 3))
+    for a, b in zip(sur.predict(C), sur.fast_predict()(C)):
+        np.testing.assert_allclose(b, a, rtol=1e-6, atol=1e-8)
+
+
+def test_the_fast_predictor_takes_any_kernel():
+    """A kernel other than C·Matérn(5/2) goes through its scikit-learn object: an RBF with
+    white noise, the latent sd the noise-free one."""
+    from sklearn.gaussian_process import GaussianProcessRegressor
+    from sklearn.gaussian_process.kernels import RBF, WhiteKernel
+
+    from demcal.calibrate.gp_predict import latent_predictor
+
+    rng = np.random.default_rng(5)
+    X = rng.random((25, 2))
+    y = np.sin(4 * X[:, 0]) + X[:, 1] + rng.normal(0, 0.05, len(X))
+    gp = GaussianProcessRegressor(RBF(0.3) + WhiteKernel(1e-2), normalize_y=True, random_state=0).fit(X, y)
+    C = rng.random((30, 2))
+    mu, sd = gp.predict(C, return_std=True)
+    noise = gp.kernel_.k2.noise_level * float(gp._y_train_std) ** 2
+    mu_f, sd_f = latent_predictor(gp)(C)
+    np.testing.assert_allclose(mu_f, mu, atol=1e-9)
+    np.testing.assert_allclose(sd_f, np.sqrt(np.maximum(sd**2 - noise, 1e-12)), rtol=1e-6)

@@ -139,34 +139,11 @@ class TargetGP:
         return mu, np.sqrt(var)
 
     def latent_predictor(self):
-        """A fast ``predict`` (same latent mean and sd) for many small calls (the intervals'
-        sampler): the C·Matérn(5/2) + white kernel evaluated with numpy from the fitted
-        parameters; the plain :meth:`predict` for any other kernel."""
-        from scipy.linalg import solve_triangular
-        from sklearn.gaussian_process.kernels import ConstantKernel, Matern, Product, Sum
+        """A fast :meth:`predict` (same latent mean and sd) for many small calls (the
+        intervals' sampler): :func:`demcal.calibrate.gp_predict.latent_predictor`."""
+        from demcal.calibrate.gp_predict import latent_predictor
 
-        k = self.gp.kernel_
-        if not (isinstance(k, Sum) and isinstance(k.k1, Product) and isinstance(k.k1.k1, ConstantKernel)
-                and isinstance(k.k1.k2, Matern) and k.k1.k2.nu == 2.5):
-            return self.predict
-        c = float(k.k1.k1.constant_value)
-        ell = np.asarray(k.k1.k2.length_scale, float)
-        Xt = self.gp.X_train_ / ell
-        alpha = np.asarray(self.gp.alpha_, float).reshape(-1)
-        L = self.gp.L_
-        ym = float(np.atleast_1d(self.gp._y_train_mean)[0])
-        ys = float(np.atleast_1d(self.gp._y_train_std)[0])
-
-        def predict(C: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-            Z = np.atleast_2d(C) / ell
-            r = np.sqrt(np.maximum(((Z[:, None, :] - Xt[None, :, :]) ** 2).sum(axis=2), 0.0))
-            K = c * (1.0 + math.sqrt(5) * r + 5.0 / 3.0 * r * r) * np.exp(-math.sqrt(5) * r)
-            mu = K @ alpha * ys + ym
-            v = solve_triangular(L, K.T, lower=True, check_finite=False)
-            var = np.maximum(c - (v * v).sum(axis=0), 1e-12) * ys * ys
-            return mu, np.sqrt(var)
-
-        return predict
+        return latent_predictor(self.gp)
 
     def believe(self, x: np.ndarray) -> "TargetGP":
         """The same GP (fixed kernel) told its own prediction at ``x``."""

@@ -173,6 +173,38 @@ class AR1Surrogate:
     def predict_cheap(self, C: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return _latent(self.gp_cheap, np.atleast_2d(C))
 
+    def fast_predict(self) -> Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]:
+        """:meth:`predict` as a closure over the fitted GPs
+        (:func:`demcal.calibrate.gp_predict.latent_predictor`): the same numbers to rounding,
+        many times faster per call (for samplers, not proposals)."""
+        from demcal.calibrate.gp_predict import latent_predictor
+
+        cheap = latent_predictor(self.gp_cheap)
+        if self.gp_delta is None:
+            return cheap
+        if not self.mixture:
+            delta, rho = latent_predictor(self.gp_delta), self.rho
+
+            def single(C: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                (mu_c, sd_c), (mu_d, sd_d) = cheap(C), delta(C)
+                return rho * mu_c + mu_d, np.sqrt(rho**2 * sd_c**2 + sd_d**2)
+
+            return single
+        parts = [(w, rho, latent_predictor(gp)) for w, rho, gp in self.mixture]
+
+        def mixture(C: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            mu_c, sd_c = cheap(C)
+            m1 = np.zeros(len(mu_c))
+            m2 = np.zeros(len(mu_c))
+            for w, rho, delta in parts:
+                mu_d, sd_d = delta(C)
+                mu = rho * mu_c + mu_d
+                m1 += w * mu
+                m2 += w * (rho**2 * sd_c**2 + sd_d**2 + mu**2)
+            return m1, np.sqrt(np.maximum(m2 - m1**2, 1e-12))
+
+        return mixture
+
     def predict(self, C: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Latent mean and sd of the top level at ``C``."""
         mu_c, sd_c = self.predict_cheap(C)

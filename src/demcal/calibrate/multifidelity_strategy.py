@@ -135,6 +135,20 @@ class Surrogate:
     def predict_cheap(self, C):
         return self.s.predict_cheap(C)
 
+    def fast_predict(self):
+        """:meth:`predict` as a fast closure (:meth:`AR1Surrogate.fast_predict`), for the
+        report's samplers; the proposals keep :meth:`predict`."""
+        if self.n_top != 1:
+            return self.s.fast_predict()
+        cheap = self.s.fast_predict()
+        shift, shift_sd = self.shift, self.shift_sd
+
+        def shifted(C):
+            mu, sd = cheap(C)
+            return mu + shift, np.sqrt(sd**2 + shift_sd**2)
+
+        return shifted
+
     def predict(self, C):
         """Latent mean and sd of the top level."""
         if self.n_top == 0:

@@ -155,13 +155,14 @@ def multifidelity_uncertainty(res: CampaignResult, sur, names: list[str], lows: 
             res.notes.append("identifiability and intervals: the top level has no measured noise; not computed")
         return
     span = highs - lows
+    top = sur.fast_predict() if hasattr(sur, "fast_predict") else sur.predict
 
     def predict(x: np.ndarray) -> np.ndarray:
-        mu, _ = sur.predict(((np.asarray(x, float) - lows) / span)[None, :])
+        mu, _ = top(((np.asarray(x, float) - lows) / span)[None, :])
         return np.array([float(mu[0])])
 
     def predict_unit(U: np.ndarray):
-        mu, sd = sur.predict(np.asarray(U, float))
+        mu, sd = top(np.asarray(U, float))
         return np.asarray(mu, float)[:, None], np.asarray(sd, float)[:, None]
 
     ide_by, int_by, draws_by = {}, {}, {}
