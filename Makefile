@@ -32,7 +32,10 @@ $(LAMMPS_STAMP): $(STAMP)
 
 install: $(STAMP)
 
+# Two test processes on two cores: BLAS threads inside each only oversubscribe the cores
+# (the small GP and regression solves ran ~20 % slower with OpenBLAS's 2 threads each).
 test: $(LAMMPS_STAMP)
+	OPENBLAS_NUM_THREADS=1 MKL_NUM_THREADS=1 \
 	LD_LIBRARY_PATH=$(CURDIR)/$(VENV)/lib$${LD_LIBRARY_PATH:+:$$LD_LIBRARY_PATH} $(PY) -m pytest -q -n 2 --durations=25 tests
 
 # Every installed package at the lock's version (also run by each install above).
