@@ -52,7 +52,7 @@ def run_campaign(path: str | Path, out_dir: str | Path, *, scheduler: str | None
                  connect_timeout: float = 10.0,
                  on_checked: Callable[[CampaignConfig, Path], None] | None = None,
                  on_warning: Callable[[str], None] | None = None,
-                 stop: StopSwitch | None = None) -> CampaignResult:
+                 stop: StopSwitch | None = None, adopt: bool = False) -> CampaignResult:
     """Run (or resume) the campaign of ``path`` in ``out_dir``; returns its results.
 
     ``out_dir/runs.sqlite`` is the run store, ``out_dir/runs/<key>/`` each run's files;
@@ -73,6 +73,11 @@ def run_campaign(path: str | Path, out_dir: str | Path, *, scheduler: str | None
     flight finish and are recorded, no other starts, and
     :class:`~demcal.calibrate.runner.StopRequested` is raised (status "interrupted", the
     store resumes).
+
+    Runs of an older code version in the store are not reused (their keys hold the version):
+    a warning says so. ``adopt``: reproduce the cheapest of them per scene and preset with
+    this code and, when bit-identical, reuse them all (:mod:`demcal.calibrate.adopt`,
+    ``OUT/adoptions.json``).
     """
     cfg, here = load_checked_campaign(path)
     strategy = get_strategy(cfg.strategy)
@@ -92,7 +97,7 @@ def run_campaign(path: str | Path, out_dir: str | Path, *, scheduler: str | None
     return _run_locked(path, out, cfg, here, strategy, targets, code_version,
                        scheduler=scheduler, progress=progress, write_report=write_report,
                        connect_timeout=connect_timeout, on_checked=on_checked, on_warning=on_warning,
-                       stop=stop)
+                       stop=stop, adopt=adopt)
 
 
 def _snapshot(out: Path) -> set[str] | None:
@@ -131,7 +136,7 @@ def _clean_refused(out: Path, before: set[str] | None) -> None:
 
 def _run_locked(path, out: Path, cfg: CampaignConfig, here: Path, strategy, targets: list[dict],
                 code_version: str, *, scheduler, progress, write_report, connect_timeout,
-                on_checked, on_warning, stop=None) -> CampaignResult:
+                on_checked, on_warning, stop=None, adopt=False) -> CampaignResult:
     before = _snapshot(out)
     with open_executor(workers=cfg.workers, scheduler=scheduler, connect_timeout=connect_timeout,
                        stop=stop) as ex, \
@@ -139,14 +144,15 @@ def _run_locked(path, out: Path, cfg: CampaignConfig, here: Path, strategy, targ
         try:
             return _run_held(path, out, cfg, here, strategy, targets, code_version, ex,
                              progress=progress, write_report=write_report, on_checked=on_checked,
-                             on_warning=on_warning)
+                             on_warning=on_warning, adopt=adopt)
         except InputError:   # refused with the folder held: leave nothing behind
             _clean_refused(out, before)
             raise
 
 
 def _run_held(path, out: Path, cfg: CampaignConfig, here: Path, strategy, targets: list[dict],
-              code_version: str, ex, *, progress, write_report, on_checked, on_warning) -> CampaignResult:
+              code_version: str, ex, *, progress, write_report, on_checked, on_warning,
+              adopt=False) -> CampaignResult:
     if on_checked is not None:
         on_checked(cfg, here)
     if Path(path).resolve() != (out / "campaign.toml").resolve():
@@ -169,6 +175,7 @@ def _run_held(path, out: Path, cfg: CampaignConfig, here: Path, strategy, target
         ctx = Context(cfg, here, out, store, ex, progress, code_version, on_event=on_event,
                       failures=FailureWatch(out, share=cfg.fail_share), status=status)
         try:
+            _older_runs(store, out, code_version, ex, res, on_event, adopt, progress)
             record = strategy.run(ctx, res)
         except SimulatorFailed as exc:
             record = {}
@@ -203,6 +210,34 @@ def _run_held(path, out: Path, cfg: CampaignConfig, here: Path, strategy, target
     status.write(state="failed" if verdict == "failed" else "finished", verdict=verdict,
                  stage="done", best=_status_best(res.calibration))
     return res
+
+
+def _older_runs(store, out: Path, code_version: str, ex, res: CampaignResult, on_event, adopt: bool,
+                progress: bool) -> None:
+    """Say that runs of an older code version are not reused; with ``adopt``, try to reuse
+    them (:func:`demcal.calibrate.adopt.adopt_runs`)."""
+    from demcal.calibrate.adopt import adopt_runs, older_versions, write_adoptions
+
+    old = older_versions(store, code_version)
+    if not old:
+        return
+    n = sum(len(v) for v in old.values())
+    versions = ", ".join(sorted(old))
+    if not adopt:
+        on_event("warning", {"line": f"{n} finished run(s) in {out / 'runs.sqlite'} are of another code "
+                                     f"version ({versions}; this is {code_version}) and are not reused; "
+                                     "--adopt-runs reproduces the cheapest of them and, if bit-identical, "
+                                     "reuses them all"})
+        return
+    from demcal.scenes.base import scene_names
+
+    ads = adopt_runs(store, out / "runs", code_version, scene_names(), executor=ex, progress=progress)
+    write_adoptions(out, ads)
+    for ad in ads:
+        line = (f"adopted {ad.adopted} run(s) of code version {ad.old_version}: {ad.reason}" if ad.ok
+                else f"runs of code version {ad.old_version} not adopted ({ad.reason}); they are not reused")
+        res.notes.append(line)
+        on_event("warning", {"line": line})
 
 
 def _status_best(cal: dict) -> dict | None:

@@ -50,6 +50,9 @@ def calibrate(
     scheduler: str | None = typer.Option(None, "--scheduler",
                                          help="Dask scheduler address (tcp://host:8786); default: local processes."),
     json_out: bool = typer.Option(False, "--json", help="Print calibration.json on stdout."),
+    adopt: bool = typer.Option(False, "--adopt-runs",
+                               help="Reuse the store's runs of an older code version once the cheapest "
+                                    "of each scene and preset is reproduced bit for bit."),
 ) -> None:
     """Run (or resume) a calibration campaign: target AoR → the study's pipeline (screening →
     Box-Behnken → response surface → optimizer → replicated verification → refinement rounds)
@@ -78,7 +81,7 @@ def calibrate(
 
     try:
         res = run_campaign(campaign, out, scheduler=scheduler, progress=True, on_checked=bond_numbers,
-                           on_warning=warn, stop=switch)
+                           on_warning=warn, stop=switch, adopt=adopt)
     except SimulationError as exc:   # e.g. a worker process died: resumable, not a user mistake
         typer.echo(f"error: {exc}", err=True)
         raise typer.Exit(1) from None
