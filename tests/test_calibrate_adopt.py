@@ -71,6 +71,9 @@ def test_older_runs_are_adopted_after_a_bit_identical_reproduction(finished, tmp
     assert cal["bookkeeping"]["ran"] == 0 and cal["bookkeeping"]["reused"] >= n - 1
     assert cal["best"]["factors"] == first["best"]["factors"]       # the same campaign, reused
     assert any(f"adopted {n} run(s) of code version {OLD}" in note for note in cal["notes"])
+    again = _calibrate(p, out)                   # the adopted runs are no longer "another version"
+    assert again.returncode in (0, 1) and "another code version" not in again.stderr
+    assert json.loads(again.stdout)["bookkeeping"]["ran"] == 0
 
 
 def test_a_run_that_is_not_reproduced_bit_for_bit_adopts_nothing(finished, tmp_path):

@@ -108,12 +108,17 @@ class Adoption:
                 "reason": self.reason, "at_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
 
 
-def older_versions(store: RunStore, version: str) -> dict[str, list[RunRecord]]:
-    """Finished runs of code versions other than ``version``, by version."""
+def older_versions(store: RunStore, version: str, scenes: list[str]) -> dict[str, list[RunRecord]]:
+    """Finished runs of code versions other than ``version``, by version, less those already
+    adopted (their key under ``version`` is done)."""
     out: dict[str, list[RunRecord]] = {}
     for r in store.records("done"):
-        if r.code_version and r.code_version != version:
-            out.setdefault(r.code_version, []).append(r)
+        if not r.code_version or r.code_version == version:
+            continue
+        s = scene_of(r, scenes)
+        if s is not None and store.is_done(run_key(r.config, version, scene=s)):
+            continue
+        out.setdefault(r.code_version, []).append(r)
     return out
 
 
@@ -150,7 +155,7 @@ def adopt_runs(store: RunStore, runs_dir: Path, version: str, scenes: list[str],
     """
     runs_dir = Path(runs_dir)
     out = []
-    for old, recs in sorted(older_versions(store, version).items()):
+    for old, recs in sorted(older_versions(store, version, scenes).items()):
         ad = Adoption(old, version, len(recs))
         out.append(ad)
         known = [(r, scene_of(r, scenes)) for r in recs]

@@ -217,8 +217,9 @@ def _older_runs(store, out: Path, code_version: str, ex, res: CampaignResult, on
     """Say that runs of an older code version are not reused; with ``adopt``, try to reuse
     them (:func:`demcal.calibrate.adopt.adopt_runs`)."""
     from demcal.calibrate.adopt import adopt_runs, older_versions, write_adoptions
+    from demcal.scenes.base import scene_names
 
-    old = older_versions(store, code_version)
+    old = older_versions(store, code_version, scene_names())
     if not old:
         return
     n = sum(len(v) for v in old.values())
@@ -229,8 +230,6 @@ def _older_runs(store, out: Path, code_version: str, ex, res: CampaignResult, on
                                      "--adopt-runs reproduces the cheapest of them and, if bit-identical, "
                                      "reuses them all"})
         return
-    from demcal.scenes.base import scene_names
-
     ads = adopt_runs(store, out / "runs", code_version, scene_names(), executor=ex, progress=progress)
     write_adoptions(out, ads)
     for ad in ads:
