@@ -110,3 +110,23 @@ def test_the_fast_predictor_takes_any_kernel():
     mu_f, sd_f = latent_predictor(gp)(C)
     np.testing.assert_allclose(mu_f, mu, atol=1e-9)
     np.testing.assert_allclose(sd_f, np.sqrt(np.maximum(sd**2 - noise, 1e-12)), rtol=1e-6)
+
+
+def test_refused_top_runs_keep_the_search_away_and_nothing_else_changes():
+    """The search's penalty around top-level runs without a response: 0 at such a run, ~1 a
+    few lengths away, exactly 1 when there is none (so a campaign's earlier proposals stay);
+    cheap-level refusals and top-level responses do not count."""
+    from demcal.calibrate.multifidelity_strategy import (CHEAP, REFUSAL_LENGTH, TOP, MFRun, MFState,
+                                                         refusal_factor)
+
+    st = MFState()
+    st.runs.append(MFRun(0, 0, CHEAP, "initial", np.array([0.2, 0.2, 0.2]), {}, 1, y=float("nan")))
+    st.runs.append(MFRun(1, 1, TOP, "start", np.array([0.5, 0.5, 0.5]), {}, 2, y=33.4))
+    C = np.array([[0.78, 0.93, 0.29], [0.75, 0.92, 0.29], [0.2, 0.2, 0.2], [0.1, 0.1, 0.9]])
+    assert np.array_equal(refusal_factor(st, C), np.ones(4))          # no top-level refusal yet
+    st.runs.append(MFRun(2, 2, TOP, "search", np.array([0.78, 0.93, 0.29]), {}, 3, y=float("nan")))
+    f = refusal_factor(st, C)
+    assert f[0] == 0.0
+    d = np.linalg.norm(C[1] - C[0])
+    assert f[1] == pytest.approx(1 - np.exp(-d**2 / (2 * REFUSAL_LENGTH**2)))   # 0.03 away: ~0.02
+    assert f[1] < 0.05 and f[2] > 1 - 1e-6 and f[3] > 1 - 1e-6

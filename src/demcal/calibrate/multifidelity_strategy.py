@@ -302,6 +302,7 @@ def run_multifidelity(ctx: Context, res: CampaignResult) -> dict:
         costs = _costs(cfg, state)
         C = _candidates(state, d, mf.seed, round_)
         mu, sd = sur.predict(C)
+        away = refusal_factor(state, C)
         batch: list[MFRun] = []
         for j in active:
             t, tol = targets[j]["angle_deg"], targets[j]["tolerance_deg"]
@@ -320,7 +321,7 @@ def run_multifidelity(ctx: Context, res: CampaignResult) -> dict:
                 # verify a top-level run predicted within tolerance; when the rest of the
                 # budget is the verification's, the best guess of the surrogate
                 if cand is None:
-                    x = C[int(np.argmin(np.hypot(mis, sd / tol)))]
+                    x = C[int(np.argmin(np.hypot(mis, sd / tol) / np.maximum(away, 1e-6)))]
                 else:
                     x = cand.x
                     tried[j].add(cand.index)
@@ -332,7 +333,7 @@ def run_multifidelity(ctx: Context, res: CampaignResult) -> dict:
             top = state.level_runs(TOP)
             obs_mu, _ = sur.predict(np.array([r.x for r in top]))
             d_star = float(np.min(np.abs(obs_mu - t) / tol))
-            ei = misfit_ei(mu, sd, t, tol, d_star, z)
+            ei = misfit_ei(mu, sd, t, tol, d_star, z) * away
             k = int(np.argmax(ei))
             _, sd_c = sur.predict_cheap(C[k:k + 1])
             var_c, var_e = float(sd_c[0]) ** 2, float(sd[k]) ** 2
@@ -401,6 +402,25 @@ def _verification_candidate(state: MFState, sur: Surrogate, target: float, tol: 
     mis = np.abs(mu - target) / tol
     i = int(np.argmin(mis))
     return pool[i] if mis[i] <= 1.0 else None
+
+
+#: How far (unit box) a top-level run that gave no response keeps the search away (ℓ below)
+REFUSAL_LENGTH = 0.15
+
+
+def refusal_factor(state: MFState, C: np.ndarray, length: float = REFUSAL_LENGTH) -> np.ndarray:
+    """Π_i (1 − exp(−|x − x_i|² / 2ℓ²)) over the top-level runs x_i that gave no response
+    (a tower, a dome, a failed run): 0 at such a run, 1 far from all of them (exactly 1
+    while there are none). The surrogate is fitted to responses only, so without this the
+    search proposes again next to a point the top level could not measure (measured in the
+    study campaign: a paper-scale tower at μs 0.98, μr 0.19, γ 0.058, then the next top run
+    0.04 of the box away). A penalty, not a feasibility model: it never raises a candidate,
+    so a campaign's earlier proposals stay as they were."""
+    xs = [r.x for r in state.runs if r.level == TOP and not math.isfinite(r.y)]
+    if not xs:
+        return np.ones(len(C))
+    d2 = ((np.asarray(C)[:, None, :] - np.array(xs)[None, :, :]) ** 2).sum(axis=2)
+    return np.prod(1.0 - np.exp(-d2 / (2.0 * length**2)), axis=1)
 
 
 def _top_noise_sd(noise_c: dict, noise_e: dict, rho: float | None) -> float:
