@@ -182,46 +182,33 @@ class AR1Surrogate:
         cheap = latent_predictor(self.gp_cheap)
         if self.gp_delta is None:
             return cheap
-        if not self.mixture:
-            delta, rho = latent_predictor(self.gp_delta), self.rho
-
-            def single(C: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-                (mu_c, sd_c), (mu_d, sd_d) = cheap(C), delta(C)
-                return rho * mu_c + mu_d, np.sqrt(rho**2 * sd_c**2 + sd_d**2)
-
-            return single
         parts = [(w, rho, latent_predictor(gp)) for w, rho, gp in self.mixture]
-
-        def mixture(C: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-            mu_c, sd_c = cheap(C)
-            m1 = np.zeros(len(mu_c))
-            m2 = np.zeros(len(mu_c))
-            for w, rho, delta in parts:
-                mu_d, sd_d = delta(C)
-                mu = rho * mu_c + mu_d
-                m1 += w * mu
-                m2 += w * (rho**2 * sd_c**2 + sd_d**2 + mu**2)
-            return m1, np.sqrt(np.maximum(m2 - m1**2, 1e-12))
-
-        return mixture
+        single = latent_predictor(self.gp_delta)
+        return lambda C: self._combine(C, cheap, parts, single)
 
     def predict(self, C: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Latent mean and sd of the top level at ``C``."""
-        mu_c, sd_c = self.predict_cheap(C)
         if self.gp_delta is None:
-            return mu_c, sd_c
+            return self.predict_cheap(C)
+        parts = [(w, rho, lambda X, gp=gp: _latent(gp, X)) for w, rho, gp in self.mixture]
+        return self._combine(C, self.predict_cheap, parts, lambda X: _latent(self.gp_delta, X))
+
+    def _combine(self, C, cheap, parts, single) -> tuple[np.ndarray, np.ndarray]:
+        """ρ μ_c + μ_δ and its sd from the latent predictors ``cheap`` and δ's: the mixture
+        over ρ (``parts``: weight, ρ, δ's predictor) or, unaveraged, ``single`` at ``self.rho``."""
         C = np.atleast_2d(C)
-        if self.mixture:
+        mu_c, sd_c = cheap(C)
+        if parts:
             m1 = np.zeros(len(C))
             m2 = np.zeros(len(C))
-            for w, rho, gp in self.mixture:
-                mu_d, sd_d = _latent(gp, C)
+            for w, rho, delta in parts:
+                mu_d, sd_d = delta(C)
                 mu = rho * mu_c + mu_d
                 var = rho**2 * sd_c**2 + sd_d**2
                 m1 += w * mu
                 m2 += w * (var + mu**2)
             return m1, np.sqrt(np.maximum(m2 - m1**2, 1e-12))
-        mu_d, sd_d = _latent(self.gp_delta, C)
+        mu_d, sd_d = single(C)
         return self.rho * mu_c + mu_d, np.sqrt(self.rho**2 * sd_c**2 + sd_d**2)
 
 

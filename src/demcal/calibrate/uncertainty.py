@@ -155,7 +155,7 @@ def multifidelity_uncertainty(res: CampaignResult, sur, names: list[str], lows: 
             res.notes.append("identifiability and intervals: the top level has no measured noise; not computed")
         return
     span = highs - lows
-    top = sur.fast_predict() if hasattr(sur, "fast_predict") else sur.predict
+    top = sur.fast_predict()
 
     def predict(x: np.ndarray) -> np.ndarray:
         mu, _ = top(((np.asarray(x, float) - lows) / span)[None, :])
