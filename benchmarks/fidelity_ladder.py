@@ -82,14 +82,28 @@ def row_of(level: str, name: str, seed: int, result: Path) -> dict:
             "cpu_s": float(cpu.read_text()) if cpu.exists() else None, "refused": aor.get("refused") or ""}
 
 
+def parse_level(level: str) -> tuple[str, list[str]]:
+    """A level's preset and extra CLI options: ``paper`` → the paper preset; ``paper-cg2`` →
+    the paper preset coarse-grained ×2 by the Bond-number rule; ``paper-cg2-bulk`` → by the
+    bulk-cohesion rule (demcal.config.coarse)."""
+    preset, *rest = level.split("-")
+    opts: list[str] = []
+    if rest:
+        if not rest[0].startswith("cg"):
+            raise SystemExit(f"level {level!r}: expected PRESET, PRESET-cgK or PRESET-cgK-bulk")
+        opts = ["--coarse-grain", rest[0][2:], "--cohesion-rule", rest[1] if len(rest) > 1 else "bond"]
+    return preset, opts
+
+
 def run_one(level: str, name: str, seed: int, out: Path) -> dict:
     """One AoR test (resumed from its result.json when it exists)."""
     run_dir = out / level / f"{name}_s{seed}"
     result = run_dir / "result.json"
     if not result.exists():
         sets = [f"{k}={v}" for k, v in SETS[name].items()] + [f"particles.seed={seed}"]
-        cmd = [sys.executable, "-m", "demcal", "repose", str(ROOT / f"examples/repose_{level}.toml"),
-               "--out", str(run_dir)]
+        preset, opts = parse_level(level)
+        cmd = [sys.executable, "-m", "demcal", "repose", str(ROOT / f"examples/repose_{preset}.toml"),
+               "--out", str(run_dir), *opts]
         for s in sets:
             cmd += ["--set", s]
         t0 = time.perf_counter()
@@ -128,7 +142,9 @@ def table(out: Path) -> str:
     lines = ["| set | level | Gaussian AoR, 3 seeds (°) | mean ± sd (°) | H/D (°) mean | "
              "line fit (°) mean | wall time per run (s) | CPU per run (s) |", "|---|---|---|---|---|---|---|---|"]
     for name in dict.fromkeys(r["set"] for r in rows):
-        for level in ("quick", "mid", "paper"):
+        levels = ["quick", "mid", "paper"]
+        levels += sorted({r["level"] for r in rows} - set(levels))
+        for level in levels:
             rs = [r for r in rows if r["set"] == name and r["level"] == level]
             if not rs:
                 continue

@@ -7,7 +7,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from demcal.calibrate.multifidelity import _gp, loo_predictions, predictive_r2
+from demcal.calibrate.gp_predict import loo_predictions, predictive_r2
+from demcal.calibrate.multifidelity import _gp
 from demcal.calibrate.report_fidelity import shape_counts
 
 

@@ -1,5 +1,8 @@
-"""Latent predictions of a fitted scikit-learn Gaussian process, fast, for the many small
-calls of a sampler (the credible intervals' Metropolis chains: ~2000 calls of 32 points).
+"""Predictions of a fitted scikit-learn Gaussian process beyond its own ``predict``: fast
+latent predictions for a sampler, and the leave-one-out predictions of its training runs.
+
+**Fast latent predictions** (:func:`latent_predictor`), for the many small calls of a sampler
+(the credible intervals' Metropolis chains: ~2000 calls of 32 points).
 
 scikit-learn's ``predict(return_std=True)`` checks its input and solves a triangular system
 on every call; at a few dozen training runs that costs ~20× the arithmetic, and LAPACK's
@@ -74,3 +77,35 @@ def latent_predictor(gp) -> Predictor:
         return ks @ alpha * std + mean, np.sqrt(np.maximum(var, 1e-12))
 
     return predict
+
+
+def loo_predictions(gp) -> tuple[np.ndarray, np.ndarray]:
+    """Leave-one-out predictions of a fitted GP's own training runs, with its hyperparameters
+    held: the mean and sd of y_i predicted from the other runs (a new run's, noise included),
+
+        μ₋ᵢ = yᵢ − [K⁻¹y]ᵢ / [K⁻¹]ᵢᵢ,    σ²₋ᵢ = 1 / [K⁻¹]ᵢᵢ,
+
+    with K the kernel matrix plus noise (Rasmussen & Williams 2006, *Gaussian Processes for
+    Machine Learning*, eq. 5.12), in closed form from the fit's Cholesky factor. With
+    ``normalize_y`` the scaling of y is the full data's (it differs from a refit without yᵢ
+    only in that)."""
+    from scipy.linalg import cho_solve
+
+    L = gp.L_
+    k_inv = cho_solve((L, True), np.eye(L.shape[0]))
+    d = np.diag(k_inv)
+    std = float(np.atleast_1d(getattr(gp, "_y_train_std", 1.0))[0])
+    mean = float(np.atleast_1d(getattr(gp, "_y_train_mean", 0.0))[0])
+    y_n = np.asarray(gp.y_train_, float).ravel()
+    mu = (y_n - gp.alpha_.ravel() / d) * std + mean
+    return mu, std / np.sqrt(d)
+
+
+def predictive_r2(y: np.ndarray, predicted: np.ndarray) -> float:
+    """Q² = 1 − Σ(yᵢ − ŷ₋ᵢ)² / Σ(yᵢ − ȳ)²: the R² of leave-one-out predictions (the
+    predicted R² of a response surface, for a GP). NaN with fewer than 3 runs or no spread."""
+    y, p = np.asarray(y, float), np.asarray(predicted, float)
+    ss = float(np.sum((y - y.mean()) ** 2)) if len(y) else 0.0
+    if len(y) < 3 or ss <= 0:
+        return math.nan
+    return 1.0 - float(np.sum((y - p) ** 2)) / ss

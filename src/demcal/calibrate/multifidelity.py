@@ -79,38 +79,6 @@ def _latent(gp, C: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return mu, np.sqrt(np.maximum(sd**2 - _noise_var(gp), 1e-12))
 
 
-def loo_predictions(gp) -> tuple[np.ndarray, np.ndarray]:
-    """Leave-one-out predictions of a fitted GP's own training runs, with its hyperparameters
-    held: the mean and sd of y_i predicted from the other runs (a new run's, noise included),
-
-        μ₋ᵢ = yᵢ − [K⁻¹y]ᵢ / [K⁻¹]ᵢᵢ,    σ²₋ᵢ = 1 / [K⁻¹]ᵢᵢ,
-
-    with K the kernel matrix plus noise (Rasmussen & Williams 2006, *Gaussian Processes for
-    Machine Learning*, eq. 5.12), in closed form from the fit's Cholesky factor. With
-    ``normalize_y`` the scaling of y is the full data's (it differs from a refit without yᵢ
-    only in that)."""
-    from scipy.linalg import cho_solve
-
-    L = gp.L_
-    k_inv = cho_solve((L, True), np.eye(L.shape[0]))
-    d = np.diag(k_inv)
-    std = float(np.atleast_1d(getattr(gp, "_y_train_std", 1.0))[0])
-    mean = float(np.atleast_1d(getattr(gp, "_y_train_mean", 0.0))[0])
-    y_n = np.asarray(gp.y_train_, float).ravel()
-    mu = (y_n - gp.alpha_.ravel() / d) * std + mean
-    return mu, std / np.sqrt(d)
-
-
-def predictive_r2(y: np.ndarray, predicted: np.ndarray) -> float:
-    """Q² = 1 − Σ(yᵢ − ŷ₋ᵢ)² / Σ(yᵢ − ȳ)²: the R² of leave-one-out predictions (the
-    predicted R² of a response surface, for a GP). NaN with fewer than 3 runs or no spread."""
-    y, p = np.asarray(y, float), np.asarray(predicted, float)
-    ss = float(np.sum((y - y.mean()) ** 2)) if len(y) else 0.0
-    if len(y) < 3 or ss <= 0:
-        return math.nan
-    return 1.0 - float(np.sum((y - p) ** 2)) / ss
-
-
 RHO_GRID = tuple(np.round(np.arange(0.25, 2.51, 0.125), 3))   # the prior grid of ρ when averaging
 
 

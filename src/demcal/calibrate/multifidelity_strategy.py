@@ -44,7 +44,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from demcal.calibrate.context import CampaignResult, Context
-from demcal.calibrate.multifidelity import AR1Surrogate, loo_predictions, misfit_ei, predictive_r2
+from demcal.calibrate.gp_predict import loo_predictions, predictive_r2
+from demcal.calibrate.multifidelity import AR1Surrogate, misfit_ei
 from demcal.calibrate.runner import RunSpec
 from demcal.calibrate.runs import is_heap, response_of, run_specs_batch, why_missing
 from demcal.calibrate.verdict import next_step_for, pooled_noise, verify
@@ -97,9 +98,28 @@ def _seed(base: int, index: int) -> int:
     return int(np.random.default_rng([base, 11, index]).integers(1, 2**31 - 1))
 
 
+#: scenes whose run configs :func:`demcal.config.coarse.coarse_grain` understands
+COARSE_SCENES = ("repose", "cylinder")
+
+
+def level_config(config: dict, level) -> dict:
+    """One run's resolved config at ``level``: coarse-grained when the level says so
+    (spheres ``level.coarse_grain`` times larger, :mod:`demcal.config.coarse`)."""
+    if level.coarse_grain is None:
+        return config
+    from demcal.config.coarse import check_outlet, coarse_grain
+
+    out = coarse_grain(config, level.coarse_grain, level.cohesion_rule)
+    check_outlet(out, f"multifidelity.levels {level.name}: coarse_grain = {level.coarse_grain:g}")
+    return out
+
+
 def level_settings(ctx: Context, level) -> object:
     """The scene settings of one level: the campaign's base with the level's preset."""
     s = ctx.settings
+    if level.coarse_grain is not None and ctx.cfg.scene not in COARSE_SCENES:
+        raise InputError(f"multifidelity.levels {level.name}: coarse_grain: the {ctx.cfg.scene} scene "
+                         f"has no spheres to coarse-grain (only {', '.join(COARSE_SCENES)})")
     if level.preset is not None:
         if not hasattr(s, "preset"):
             raise InputError(f"multifidelity.levels {level.name}: preset: the {ctx.cfg.scene} scene "
@@ -135,27 +155,24 @@ class Surrogate:
     def predict_cheap(self, C):
         return self.s.predict_cheap(C)
 
+    def _shifted(self, mu, sd):
+        """The cheap prediction moved by the one top-level run's offset."""
+        return mu + self.shift, np.sqrt(sd**2 + self.shift_sd**2)
+
     def fast_predict(self):
         """:meth:`predict` as a fast closure (:meth:`AR1Surrogate.fast_predict`), for the
         report's samplers; the proposals keep :meth:`predict`."""
         if self.n_top != 1:
             return self.s.fast_predict()
         cheap = self.s.fast_predict()
-        shift, shift_sd = self.shift, self.shift_sd
-
-        def shifted(C):
-            mu, sd = cheap(C)
-            return mu + shift, np.sqrt(sd**2 + shift_sd**2)
-
-        return shifted
+        return lambda C: self._shifted(*cheap(C))
 
     def predict(self, C):
         """Latent mean and sd of the top level."""
         if self.n_top == 0:
             return self.s.predict_cheap(C)
         if self.n_top == 1:
-            mu, sd = self.s.predict_cheap(C)
-            return mu + self.shift, np.sqrt(sd**2 + self.shift_sd**2)
+            return self._shifted(*self.s.predict_cheap(C))
         return self.s.predict(C)
 
 
@@ -187,7 +204,9 @@ def _costs(cfg, state: MFState) -> list[float]:
         elif measured[CHEAP] and measured[TOP]:
             out.append(float(measured[lv]))
         else:
-            out.append(PRESET_COST.get(level.preset or "", 1.0 if lv == CHEAP else 60.0))
+            prior = PRESET_COST.get(level.preset or "", 1.0 if lv == CHEAP else 60.0)
+            # k³ fewer spheres and a k times longer step (the Rayleigh step ∝ R)
+            out.append(prior / level.coarse_grain**4 if level.coarse_grain else prior)
     return out
 
 
@@ -224,8 +243,8 @@ def _specs(ctx: Context, runs: list[MFRun], stage: str) -> list[RunSpec]:
     for r in runs:
         lv = levels[r.level]
         settings = level_settings(ctx, lv)
-        config = ctx.scene.run_config(settings, ctx.here, {key_of[n]: float(v) for n, v in r.values.items()},
-                                      int(r.seed), list(lv.set))
+        config = level_config(ctx.scene.run_config(settings, ctx.here, {key_of[n]: float(v) for n, v in r.values.items()},
+                                                   int(r.seed), list(lv.set)), lv)
         specs.append(RunSpec(config=config, parameters={**r.values, "seed": int(r.seed), "level": lv.name},
                              stage=stage, scene=ctx.cfg.scene))
     return specs
