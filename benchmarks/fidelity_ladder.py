@@ -25,6 +25,7 @@ import csv
 import json
 import os
 import resource
+import signal
 import statistics
 import subprocess
 import sys
@@ -82,17 +83,31 @@ def row_of(level: str, name: str, seed: int, result: Path) -> dict:
             "cpu_s": float(cpu.read_text()) if cpu.exists() else None, "refused": aor.get("refused") or ""}
 
 
-def parse_level(level: str) -> tuple[str, list[str]]:
-    """A level's preset and extra CLI options: ``paper`` → the paper preset; ``paper-cg2`` →
-    the paper preset coarse-grained ×2 by the Bond-number rule; ``paper-cg2-bulk`` → by the
-    bulk-cohesion rule (demcal.config.coarse)."""
+def parse_level(level: str) -> tuple[str, float | None, str]:
+    """A level's preset, coarse-graining factor and cohesion rule: ``paper`` → the paper
+    preset; ``paper-cg2`` → the paper preset with spheres twice as large by the Bond-number
+    rule; ``paper-cg2-bulk`` → by the bulk-cohesion rule (``coarse_grain.py``)."""
     preset, *rest = level.split("-")
-    opts: list[str] = []
-    if rest:
-        if not rest[0].startswith("cg"):
-            raise SystemExit(f"level {level!r}: expected PRESET, PRESET-cgK or PRESET-cgK-bulk")
-        opts = ["--coarse-grain", rest[0][2:], "--cohesion-rule", rest[1] if len(rest) > 1 else "bond"]
-    return preset, opts
+    if not rest:
+        return preset, None, "bond"
+    if not rest[0].startswith("cg") or len(rest) > 2 or (len(rest) == 2 and rest[1] not in ("bond", "bulk")):
+        raise SystemExit(f"level {level!r}: expected PRESET, PRESET-cgK or PRESET-cgK-bulk")
+    return preset, float(rest[0][2:]), rest[1] if len(rest) == 2 else "bond"
+
+
+def level_sets(level: str, sets: list[str]) -> tuple[Path, list[str]]:
+    """The config file and the ``--set`` list of one run at ``level``."""
+    preset, k, rule = parse_level(level)
+    toml = ROOT / f"examples/repose_{preset}.toml"
+    if k is None:
+        return toml, sets
+    from coarse_grain import coarse_sets   # benchmarks/ is the script's folder
+
+    from demcal.config.base import read_toml
+    from demcal.config.repose import build_config
+
+    fine = build_config(read_toml(toml), sets=sets).model_dump(mode="json")
+    return toml, sets + coarse_sets(fine, k, rule)  # type: ignore[arg-type]
 
 
 def run_one(level: str, name: str, seed: int, out: Path) -> dict:
@@ -100,15 +115,19 @@ def run_one(level: str, name: str, seed: int, out: Path) -> dict:
     run_dir = out / level / f"{name}_s{seed}"
     result = run_dir / "result.json"
     if not result.exists():
-        sets = [f"{k}={v}" for k, v in SETS[name].items()] + [f"particles.seed={seed}"]
-        preset, opts = parse_level(level)
-        cmd = [sys.executable, "-m", "demcal", "repose", str(ROOT / f"examples/repose_{preset}.toml"),
-               "--out", str(run_dir), *opts]
+        toml, sets = level_sets(level, [f"{k}={v}" for k, v in SETS[name].items()] + [f"particles.seed={seed}"])
+        cmd = [sys.executable, "-m", "demcal", "repose", str(toml), "--out", str(run_dir)]
         for s in sets:
             cmd += ["--set", s]
         t0 = time.perf_counter()
         c0 = resource.getrusage(resource.RUSAGE_CHILDREN)
-        proc = subprocess.run(cmd, capture_output=True, text=True)
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        try:
+            _, stderr = proc.communicate()
+        finally:   # the run dies with the ladder (SIGTERM is made an exit in main)
+            if proc.poll() is None:
+                proc.terminate()
+                proc.wait()
         c1 = resource.getrusage(resource.RUSAGE_CHILDREN)
         wall = time.perf_counter() - t0
         # CPU-seconds of the run's process (start-up included): on a shared machine the
@@ -116,7 +135,7 @@ def run_one(level: str, name: str, seed: int, out: Path) -> dict:
         (run_dir / "cpu_s.txt").write_text(f"{c1.ru_utime - c0.ru_utime + c1.ru_stime - c0.ru_stime:.2f}\n")
         if not result.exists():
             run_dir.mkdir(parents=True, exist_ok=True)
-            (run_dir / "failed.txt").write_text(proc.stderr[-4000:])
+            (run_dir / "failed.txt").write_text(stderr[-4000:])
             return {"level": level, "set": name, "seed": seed, "refused": f"exit {proc.returncode}",
                     "wall_time_s": round(wall, 1)}
     return row_of(level, name, seed, result)
@@ -165,6 +184,7 @@ def table(out: Path) -> str:
 
 
 def main() -> None:
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))   # so that run_one's finally runs
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--levels", nargs="+", default=["quick", "mid", "paper"])
     ap.add_argument("--sets", nargs="+", default=list(SETS))

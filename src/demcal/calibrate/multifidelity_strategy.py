@@ -98,28 +98,9 @@ def _seed(base: int, index: int) -> int:
     return int(np.random.default_rng([base, 11, index]).integers(1, 2**31 - 1))
 
 
-#: scenes whose run configs :func:`demcal.config.coarse.coarse_grain` understands
-COARSE_SCENES = ("repose", "cylinder")
-
-
-def level_config(config: dict, level) -> dict:
-    """One run's resolved config at ``level``: coarse-grained when the level says so
-    (spheres ``level.coarse_grain`` times larger, :mod:`demcal.config.coarse`)."""
-    if level.coarse_grain is None:
-        return config
-    from demcal.config.coarse import check_outlet, coarse_grain
-
-    out = coarse_grain(config, level.coarse_grain, level.cohesion_rule)
-    check_outlet(out, f"multifidelity.levels {level.name}: coarse_grain = {level.coarse_grain:g}")
-    return out
-
-
 def level_settings(ctx: Context, level) -> object:
     """The scene settings of one level: the campaign's base with the level's preset."""
     s = ctx.settings
-    if level.coarse_grain is not None and ctx.cfg.scene not in COARSE_SCENES:
-        raise InputError(f"multifidelity.levels {level.name}: coarse_grain: the {ctx.cfg.scene} scene "
-                         f"has no spheres to coarse-grain (only {', '.join(COARSE_SCENES)})")
     if level.preset is not None:
         if not hasattr(s, "preset"):
             raise InputError(f"multifidelity.levels {level.name}: preset: the {ctx.cfg.scene} scene "
@@ -204,9 +185,7 @@ def _costs(cfg, state: MFState) -> list[float]:
         elif measured[CHEAP] and measured[TOP]:
             out.append(float(measured[lv]))
         else:
-            prior = PRESET_COST.get(level.preset or "", 1.0 if lv == CHEAP else 60.0)
-            # k³ fewer spheres and a k times longer step (the Rayleigh step ∝ R)
-            out.append(prior / level.coarse_grain**4 if level.coarse_grain else prior)
+            out.append(PRESET_COST.get(level.preset or "", 1.0 if lv == CHEAP else 60.0))
     return out
 
 
@@ -243,8 +222,8 @@ def _specs(ctx: Context, runs: list[MFRun], stage: str) -> list[RunSpec]:
     for r in runs:
         lv = levels[r.level]
         settings = level_settings(ctx, lv)
-        config = level_config(ctx.scene.run_config(settings, ctx.here, {key_of[n]: float(v) for n, v in r.values.items()},
-                                                   int(r.seed), list(lv.set)), lv)
+        config = ctx.scene.run_config(settings, ctx.here, {key_of[n]: float(v) for n, v in r.values.items()},
+                                      int(r.seed), list(lv.set))
         specs.append(RunSpec(config=config, parameters={**r.values, "seed": int(r.seed), "level": lv.name},
                              stage=stage, scene=ctx.cfg.scene))
     return specs

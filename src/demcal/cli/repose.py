@@ -14,12 +14,6 @@ def repose(
     set_: list[str] = typer.Option([], "--set", help="Override a value: --set particle_particle.static_friction=0.8"),
     json_out: bool = typer.Option(False, "--json", help="Print the result as JSON."),
     force: bool = typer.Option(False, "--force", help="Run even past the memory limit or the plausible ranges of the parameters."),
-    coarse_grain: float | None = typer.Option(
-        None, "--coarse-grain", help="Spheres K times larger in the same instrument, by similarity rules "
-        "(about K^4 cheaper; demcal.config.coarse, docs/fidelity.md)."),
-    cohesion_rule: str = typer.Option(
-        "bond", "--cohesion-rule", help="With --coarse-grain: bond (surface energy x K^2, the Bond number kept) "
-        "or bulk (x K, the bulk's cohesive strength kept)."),
 ) -> None:
     """Run the angle-of-repose test (funnel → heap on the disc) and measure its AoR."""
     from demcal.cli._paths import out_dir
@@ -29,13 +23,6 @@ def repose(
 
     out_dir(out, "--out")
     cfg = load_repose_config(config, preset=preset, sets=set_, force=force)
-    if coarse_grain is not None:
-        from demcal.config.coarse import check_outlet, coarse_grain as coarsen
-        from demcal.config.repose import build_config
-
-        data = coarsen(cfg.model_dump(mode="json"), coarse_grain, cohesion_rule)  # type: ignore[arg-type]
-        check_outlet(data, "--coarse-grain")
-        cfg = build_config(data, source=f"{config} coarse-grained ×{coarse_grain:g}", force=force)
     with sigterm_as_exit():   # SIGTERM ends the run through its finally blocks
         res = run_repose(cfg, out, progress=not json_out)
     if json_out:

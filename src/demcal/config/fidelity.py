@@ -9,28 +9,18 @@ top-level runs) are shared between targets.
 
 from __future__ import annotations
 
-from typing import Literal
-
 from pydantic import Field, model_validator
 
 from demcal.config.base import StrictModel
 
 
 class FidelityLevel(StrictModel):
-    """One level: the campaign's base settings with ``preset`` and ``set`` laid over them.
-
-    ``coarse_grain = k`` (repose and cylinder scenes) runs the level's spheres k times
-    larger in the same instrument, by the similarity rules of :mod:`demcal.config.coarse`
-    (``cohesion_rule``: ``"bond"`` keeps the Bond number, ``"bulk"`` the bulk's cohesive
-    strength); the factors keep their fine-scale values (the coarse run stands for them).
-    """
+    """One level: the campaign's base settings with ``preset`` and ``set`` laid over them."""
 
     name: str = Field(min_length=1, max_length=40)
     preset: str | None = None            # repose scene: the preset of this level's runs
     set: list[str] = Field(default_factory=list)   # scene overrides of this level
     cost: float | None = Field(default=None, gt=0)  # relative cost; None: measured (wall time)
-    coarse_grain: float | None = Field(default=None, ge=1.0, allow_inf_nan=False)
-    cohesion_rule: Literal["bond", "bulk"] = "bond"
 
 
 class MultiFidelitySettings(StrictModel):

@@ -1,22 +1,29 @@
-"""Coarse-graining (demcal.config.coarse): the similarity rules, checked by hand and against
-the Bond number the scene reports."""
+"""Coarse-graining's similarity rules (benchmarks/coarse_grain.py, measured by the scale
+ladder and not kept in the package: docs/fidelity.md), checked by hand and against the Bond
+number the scene reports, and the ladder's ``--set`` form of them."""
 
 from __future__ import annotations
 
 import math
+import sys
+from pathlib import Path
 
 import pytest
 
-from demcal.config.coarse import (
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+
+from coarse_grain import (  # noqa: E402
     check_outlet,
     coarse_grain,
+    coarse_sets,
     outlet_diameters,
     surface_energy_factor,
 )
-from demcal.config.fidelity import FidelityLevel
-from demcal.config.repose import build_config
-from demcal.errors import InputError
-from demcal.scenes.repose import bond_number
+from fidelity_ladder import level_sets, parse_level  # noqa: E402
+
+from demcal.config.repose import build_config  # noqa: E402
+from demcal.errors import InputError  # noqa: E402
+from demcal.scenes.repose import bond_number  # noqa: E402
 
 
 def paper(**sets) -> dict:
@@ -80,32 +87,23 @@ def test_outlet_check():
     assert outlet_diameters({"particles": {"radius_mean": 1e-3}}) is None
 
 
-def test_fidelity_level_keys():
-    lv = FidelityLevel(name="coarse", preset="paper", coarse_grain=2)
-    assert lv.coarse_grain == 2.0 and lv.cohesion_rule == "bond"
-    for bad in ({"coarse_grain": 0.5}, {"coarse_grain": float("nan")}, {"cohesion_rule": "x"}):
-        with pytest.raises(ValueError):
-            FidelityLevel(name="c", **bad)
-
-
-def test_level_config_applies_the_rules():
-    from demcal.calibrate.multifidelity_strategy import level_config
-
-    fine = paper(**{"particle_particle.surface_energy": 0.1})
-    assert level_config(fine, FidelityLevel(name="paper", preset="paper")) is fine
-    c = level_config(fine, FidelityLevel(name="cg", preset="paper", coarse_grain=2, cohesion_rule="bulk"))
-    assert c["particles"]["radius_mean"] == pytest.approx(2e-3)
-    assert c["particle_particle"]["surface_energy"] == pytest.approx(0.2)
+def test_sets_reproduce_the_rules():
+    items = ["particle_particle.surface_energy=0.05", "particles.seed=3"]
+    fine = build_config({}, preset="paper", sets=items).model_dump(mode="json")
+    for k, rule in ((2.0, "bond"), (2.5, "bulk")):
+        via_sets = build_config({}, preset="paper", sets=items + coarse_sets(fine, k, rule))
+        assert via_sets.model_dump(mode="json") == build_config(coarse_grain(fine, k, rule)).model_dump(mode="json")
     with pytest.raises(InputError, match="Beverloo"):
-        level_config(fine, FidelityLevel(name="cg", preset="paper", coarse_grain=3))
+        coarse_sets(fine, 3.0)
 
 
-def test_cli_refuses_bad_factor(tmp_path, capsys, monkeypatch):
-    from cli_helpers import run
-
-    for k, msg in (("0.5", "expected a number"), ("3", "Beverloo")):
-        code, out, err = run(["repose", "examples/repose_paper.toml", "--out", tmp_path / k,
-                              "--coarse-grain", k], capsys, monkeypatch)
-        assert code != 0
-        assert msg in err
-        assert "Traceback" not in out + err
+def test_ladder_levels():
+    assert parse_level("paper") == ("paper", None, "bond")
+    assert parse_level("paper-cg2") == ("paper", 2.0, "bond")
+    assert parse_level("paper-cg2.5-bulk") == ("paper", 2.5, "bulk")
+    for bad in ("paper-x2", "paper-cg2-weak", "paper-cg2-bulk-x"):
+        with pytest.raises(SystemExit):
+            parse_level(bad)
+    toml, sets = level_sets("paper-cg2-bulk", ["particle_particle.surface_energy=0.05"])
+    assert toml.name == "repose_paper.toml"
+    assert "particle_particle.surface_energy=0.1" in sets and "particles.radius_mean=0.002" in sets

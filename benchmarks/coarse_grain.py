@@ -1,4 +1,11 @@
-"""Coarse-graining a scene: the same material and instrument with spheres k times larger.
+"""Coarse-graining the AoR test: the same material and instrument with spheres k times larger
+(issue 22, item 2; measured on the scale ladder, docs/fidelity.md "Coarse-graining").
+
+**Measured, not kept in the package.** On the paper preset's instrument, k = 2 turned the
+presets' material's Gaussian heap (35.8 ± 0.5°) into a dome the Gaussian method refuses, with
+a height/diameter angle 9-16° steeper, by either cohesion rule: no closer to the paper level
+than the mid preset, at 4× its cost. The rules live here, with the ladder that measures them
+(``fidelity_ladder.py --levels paper-cg2 paper-cg2-bulk``), so that anyone can rerun them.
 
 A DEM run's cost grows with the number of spheres and the number of steps: spheres k times
 larger fill the same instrument with k³ fewer of them, and the Rayleigh step grows with the
@@ -40,6 +47,11 @@ import math
 from typing import Literal
 
 from demcal.errors import InputError
+
+#: the leaf keys the rules change, as ``--set`` paths
+CHANGED = ("particles.radius_mean", "particles.radius_sd", "particles.count", "particles.feed_rate",
+           "particle_particle.surface_energy", "particle_steel.surface_energy",
+           "run.settled_kinetic_energy")
 
 CohesionRule = Literal["bond", "bulk"]
 
@@ -119,3 +131,18 @@ def check_outlet(config: dict, source: str = "coarse_grain") -> None:
             f"{source}: the funnel's outlet is {n:.1f} diameters of the largest coarse sphere, "
             f"under {MIN_OUTLET_DIAMETERS:g} (Beverloo: the flow arches and stops); use a "
             "smaller scale factor")
+
+
+def coarse_sets(fine: dict, k: float, rule: CohesionRule = "bond") -> list[str]:
+    """The ``--set`` overrides that coarse-grain the resolved config ``fine`` (a dict) by
+    ``k``: one ``key=value`` per changed leaf (:data:`CHANGED`), the outlet checked."""
+    coarse = coarse_grain(fine, k, rule)
+    check_outlet(coarse)
+    out = []
+    for path in CHANGED:
+        node = coarse
+        for part in path.split("."):
+            node = node.get(part) if isinstance(node, dict) else None
+        if node is not None:
+            out.append(f"{path}={node!r}")
+    return out
