@@ -172,7 +172,9 @@ def table(out: Path) -> str:
             lf = [float(r["line_fit_deg"]) for r in rs if r["line_fit_deg"]]
             wt = [float(r["wall_time_s"]) for r in rs if r["wall_time_s"]]
             cp = [float(r["cpu_s"]) for r in rs if r.get("cpu_s")]
-            seeds = " / ".join(_f(r["angle_deg"]) for r in sorted(rs, key=lambda r: int(r["seed"])))
+            # a refused heap by its shape (dome, tower), not a dash
+            seeds = " / ".join(_f(r["angle_deg"]) if r["angle_deg"] else (r.get("heap_shape") or "—")
+                               for r in sorted(rs, key=lambda r: int(r["seed"])))
             ms = (f"{statistics.mean(ang):.1f} ± {statistics.stdev(ang):.1f}" if len(ang) > 1
                   else _f(ang[0] if ang else None))
             lines.append(f"| {name} | {level} | {seeds} | {ms} | "
