@@ -34,8 +34,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 
-#: Three parameter sets over the study's box (docs/design.md §4 ranges), ρ = 1500 kg/m³:
-#: a free-flowing one (Bo 0), the presets' own material (Bo 3.8) and a cohesive one (Bo 15).
+#: Parameter sets over the study's box (docs/design.md §4 ranges), ρ = 1500 kg/m³:
+#: a free-flowing one (Bo 0), the presets' own material (Bo 3.8) and two cohesive ones.
 SETS: dict[str, dict[str, float]] = {
     "A": {"particle_particle.static_friction": 0.4, "particle_particle.rolling_friction": 0.05,
           "particle_particle.surface_energy": 0.0},
@@ -43,6 +43,11 @@ SETS: dict[str, dict[str, float]] = {
           "particle_particle.surface_energy": 0.05},
     "C": {"particle_particle.static_friction": 0.9, "particle_particle.rolling_friction": 0.15,
           "particle_particle.surface_energy": 0.2},
+    # the study campaign's paper-scale run nearest its 36.38° target (round 4: 35.1°), a
+    # cohesive set (Bo 11.5) that makes a Gaussian heap at the paper scale, as C does not
+    "D": {"particle_particle.static_friction": 0.27687981464610145,
+          "particle_particle.rolling_friction": 0.03935313510266408,
+          "particle_particle.surface_energy": 0.15033286561159},
 }
 SEEDS = (1, 2, 3)
 FIELDS = ["level", "set", "seed", "angle_deg", "r_squared", "height_diameter_deg",
@@ -189,7 +194,7 @@ def main() -> None:
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))   # so that run_one's finally runs
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--levels", nargs="+", default=["quick", "mid", "paper"])
-    ap.add_argument("--sets", nargs="+", default=list(SETS))
+    ap.add_argument("--sets", nargs="+", default=["A", "B", "C"])
     ap.add_argument("--seeds", nargs="+", type=int, default=list(SEEDS))
     ap.add_argument("--out", type=Path, default=ROOT / "runs/ladder")
     ap.add_argument("--table", action="store_true", help="print the markdown table and stop")
