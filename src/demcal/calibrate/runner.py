@@ -41,7 +41,8 @@ class BatchOutcome:
     keys: list[str]
     results: list[dict | None]       # the run's summary (None when it failed)
     errors: list[str | None]
-    reused: int = 0                  # finished earlier (store hits)
+    reused: int = 0                  # finished earlier (store hits, salvaged ones included)
+    salvaged: int = 0                # finished earlier, store row lost, rebuilt from result.json
     ran: int = 0                     # run now
     failed: int = 0
     wall_time_s: float = 0.0
@@ -188,6 +189,11 @@ def run_batch(specs: Sequence[RunSpec], store: RunStore, runs_dir: str | Path, *
             outcome.errors[i] = rec.error
             outcome.timings[i] = rec.wall_time_s
             outcome.reused += 1
+        elif k not in todo and (summary := _salvage(specs[i], store, runs_dir, k, code_version)):
+            outcome.results[i] = summary
+            outcome.timings[i] = summary.get("wall_time_s")
+            outcome.reused += 1
+            outcome.salvaged += 1
         else:
             todo.setdefault(k, []).append(i)
     if not todo:
@@ -243,6 +249,22 @@ def run_batch(specs: Sequence[RunSpec], store: RunStore, runs_dir: str | Path, *
                 ex.run(todo, specs, runs_dir, record, bar, task)
     outcome.wall_time_s = time.perf_counter() - t0
     return outcome
+
+
+def _salvage(spec: RunSpec, store: RunStore, runs_dir: Path, key: str,
+             code_version: str) -> dict | None:
+    """A finished run whose store row was lost (a machine switched off before the store's
+    last transactions reached the file): its summary rebuilt from ``result.json``
+    (:mod:`demcal.calibrate.salvage`) and recorded as done, or ``None``."""
+    from demcal.calibrate.salvage import salvage_summary
+
+    run_dir = runs_dir / key[:16]
+    summary = salvage_summary(spec.scene, spec.config, run_dir)
+    if summary is not None:
+        store.mark_done(key, summary, wall_time_s=summary.get("wall_time_s"),
+                        parameters=spec.parameters, config=spec.config,
+                        code_version=code_version, stage=spec.stage, out_dir=str(run_dir))
+    return summary
 
 
 def _short_error(exc: BaseException) -> str:

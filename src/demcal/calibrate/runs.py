@@ -170,6 +170,10 @@ def run_specs_batch(ctx: Context, specs: list[RunSpec], stage: str) -> BatchOutc
                         on_result=status.on_run if status is not None else None)
     if status is not None:
         status.reused(outcome.reused)
+    if outcome.salvaged:
+        ctx.event("warning", line=f"{stage}: {outcome.salvaged} finished run(s) had lost their row in "
+                  f"{ctx.out / 'runs.sqlite'} (the machine stopped before the store reached its file); "
+                  "recovered from their result.json, not run again")
     if ctx.failures is not None:
         ctx.failures.add(outcome)
     return outcome
