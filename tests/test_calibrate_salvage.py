@@ -44,8 +44,10 @@ def test_lost_rows_are_rebuilt_from_result_json(tmp_path):
     _lose_rows(store_path)
     with RunStore(store_path) as st:
         assert st.count() == 0
+        heard = []
         again = run_batch(specs, st, tmp_path / "runs", code_version=__version__, workers=1,
-                          progress=False)
+                          progress=False, description="round 1", on_warning=heard.append)
+        assert len(heard) == 1 and heard[0].startswith("round 1: 1 finished run(s)")
         assert again.ran == 0 and again.reused == 1 and again.salvaged == 1
         rec = st.get(again.keys[0])
         assert rec.status == "done" and rec.stage == "t" and rec.config == specs[0].config

@@ -166,7 +166,8 @@ def run_batch(specs: Sequence[RunSpec], store: RunStore, runs_dir: str | Path, *
               progress: bool = True, description: str = "DEM runs",
               console=None, connect_timeout: float = 10.0,
               on_result: Callable[[int, dict | None, str | None], None] | None = None,
-              executor: "Executor | None" = None) -> BatchOutcome:
+              executor: "Executor | None" = None,
+              on_warning: Callable[[str], None] | None = None) -> BatchOutcome:
     """Run every spec not already done in ``store``; return all results in spec order.
 
     ``runs_dir/<key[:16]>/`` holds each run's files. ``workers`` defaults to the number of
@@ -174,7 +175,9 @@ def run_batch(specs: Sequence[RunSpec], store: RunStore, runs_dir: str | Path, *
     one thread per worker, ``dask worker ADDRESS --nthreads 1``, for one run per core).
     ``executor`` (from :func:`open_executor`) reuses one pool or cluster connection over
     several batches; without one, the batch opens and closes its own.
-    Identical specs in one batch run once.
+    Identical specs in one batch run once. A run whose row was lost but whose folder holds
+    its ``result.json`` is recovered, not run (:mod:`demcal.calibrate.salvage`); ``on_warning``
+    hears a line saying so before any run starts.
     """
     runs_dir = Path(runs_dir)
     keys = [run_key(s.config, code_version, scene=s.scene) for s in specs]
@@ -196,6 +199,10 @@ def run_batch(specs: Sequence[RunSpec], store: RunStore, runs_dir: str | Path, *
             outcome.salvaged += 1
         else:
             todo.setdefault(k, []).append(i)
+    if outcome.salvaged and on_warning is not None:
+        on_warning(f"{description}: {outcome.salvaged} finished run(s) had lost their row in "
+                   f"{store.path} (the machine stopped before the store reached its file); "
+                   "recovered from their result.json, not run again")
     if not todo:
         outcome.wall_time_s = time.perf_counter() - t0
         return outcome

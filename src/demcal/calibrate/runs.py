@@ -167,13 +167,10 @@ def run_specs_batch(ctx: Context, specs: list[RunSpec], stage: str) -> BatchOutc
         status.planned(len(specs))
     outcome = run_batch(specs, ctx.store, ctx.out / "runs", code_version=ctx.code_version,
                         progress=ctx.progress, description=stage, executor=ctx.executor,
-                        on_result=status.on_run if status is not None else None)
+                        on_result=status.on_run if status is not None else None,
+                        on_warning=lambda line: ctx.event("warning", line=line))
     if status is not None:
         status.reused(outcome.reused)
-    if outcome.salvaged:
-        ctx.event("warning", line=f"{stage}: {outcome.salvaged} finished run(s) had lost their row in "
-                  f"{ctx.out / 'runs.sqlite'} (the machine stopped before the store reached its file); "
-                  "recovered from their result.json, not run again")
     if ctx.failures is not None:
         ctx.failures.add(outcome)
     return outcome
