@@ -77,3 +77,19 @@ def test_describe_and_bad_input():
         sensitivities(box, X, LO, HI, [0.5, 0.0, 1.0])
     with pytest.raises(ValueError, match="range"):
         sensitivities(box, X, LO, LO, NOISE)
+
+
+def test_the_report_says_which_factor_moves_the_angle_and_why_two_stay_unresolved():
+    """The report's words: each factor's scaled sensitivity in order (18, 12, 8 noise sd for
+    the angle alone) and, with one response for three factors, that two directions are
+    unresolved whatever the runs; with three responses no such sentence."""
+    from demcal.calibrate.report import identifiability_section
+
+    one = identifiability(lambda x: box(x)[:1], X, FACTORS, LO, HI, ["angle"], NOISE[:1]).record()
+    text = identifiability_section(one)
+    assert "changes angle by (noise sd): mu_s +18, mu_r +12, gamma +8." in text
+    assert "1 response(s) for 3 factors: at least 2 direction(s) stay unresolved" in text
+    three = identifiability(box, X, FACTORS, LO, HI, ["angle", "density", "profile"], NOISE).record()
+    text = identifiability_section(three)
+    assert "stay unresolved whatever" not in text
+    assert "changes density by (noise sd): gamma -10, mu_s +7.5, mu_r +0" in text

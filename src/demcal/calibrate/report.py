@@ -526,11 +526,37 @@ def identifiability_section(rec: dict, png: str = "identifiability.png", target:
     return (f"<h2>{head}</h2>"
             f"<p>At the best point ({html.escape(at)}), from the {html.escape(rec.get('surrogate', ''))}: "
             "the sensitivity of each response to each factor, times the factor's range, divided by "
-            "the response's noise sd. Singular values: " + sv + ". "
+            "the response's noise sd. " + _sensitivity_words(rec) + "Singular values: " + sv + ". "
             f"<b>{rec['n_unresolved']} unresolved direction(s)</b>: moves across the whole box along "
             "them change every response by less than its noise.</p>"
             + (f"<ul>{items}</ul>" if items else "<p>Every direction is resolved.</p>")
+            + _rank_words(rec)
             + f'<p><img src="{html.escape(png)}"></p>')
+
+
+def _sensitivity_words(rec: dict) -> str:
+    """Each response's row of S in words: which factor moves it most (the question "which
+    factors matter" of a screening, answered at the best point)."""
+    out = []
+    for resp, row in zip(rec.get("responses") or [], rec.get("sensitivity") or []):
+        order = sorted(range(len(row)), key=lambda i: -abs(row[i]))
+        parts = ", ".join(f"{html.escape(str(rec['factors'][i]))} {row[i]:+.3g}" for i in order)
+        out.append(f"A move across each factor's range changes {html.escape(str(resp))} by "
+                   f"(noise sd): {parts}. ")
+    return "".join(out)
+
+
+def _rank_words(rec: dict) -> str:
+    """When there are fewer responses than factors the unresolved directions are there
+    whatever the runs: say so, and that the listed ones are one basis of that subspace."""
+    m, n = len(rec.get("responses") or []), len(rec.get("factors") or [])
+    if not m or m >= n:
+        return ""
+    return (f"<p>{m} response(s) for {n} factors: at least {n - m} direction(s) stay unresolved "
+            "whatever the runs, as one angle pins one combination of the factors. The directions "
+            "listed span that subspace (any combination of them is as unresolved) and are named "
+            "by their larger components. More responses resolve them: several tests, one "
+            "parameter set (docs/calibrate.md, \"Several tests\").</p>")
 
 
 def intervals_plot(res, rec: dict, path: Path, samples=None) -> Path:
