@@ -23,7 +23,8 @@ from calibrate_helpers import PYTHON, cli_env, known_true, write_known_campaign 
 
 from demcal.calibrate.campaign import run_campaign  # noqa: E402
 from demcal.calibrate.store import RunStore  # noqa: E402
-from demcal.calibrate.verdict import half_width, noise_warning, pooled_noise, verify  # noqa: E402
+from demcal.calibrate.verdict import (half_width, homogeneity_warning, noise_warning,  # noqa: E402
+                                      pooled_noise, verify)
 
 # the study on the three factors directly (no screening: the known surface needs no ranking)
 STUDY = ('stages = ["response_surface", "verification"]\n[response_surface]\nfactors = ["x1", "x2", "x3"]\n'
@@ -49,6 +50,32 @@ def test_pooled_noise_by_hand():
     assert n["dof"] == 4 and n["groups"] == 3 and n["runs"] == 7
     assert n["sd"] == pytest.approx(math.sqrt(4.0 / 4))
     assert pooled_noise([[1.0], [2.0]], "none")["sd"] is None
+
+
+def test_bartlett_by_hand_and_the_study_campaigns_groups():
+    """Bartlett's test (Snedecor & Cochran §13.9) on groups [1, 2, 3] (s² 1, ν 2) and
+    [2, 4, 6, 8] (s² 20/3, ν 3): pooled s² 4.4, M = 5 ln 4.4 − 3 ln(20/3) = 1.71664,
+    C = 1 + (1/2 + 1/3 − 1/5)/3 = 1.21111, χ² = 1.41741 (1 dof), p = 0.2338: no warning.
+    The study campaign's two verification groups (sd 0.59° and 3.79°) reject: p 0.018."""
+    n = pooled_noise([[1.0, 2.0, 3.0], [2.0, 4.0, 6.0, 8.0]], "test")
+    h = n["homogeneity"]
+    assert h["dof"] == 1 and h["group_sd"] == pytest.approx([1.0, math.sqrt(20 / 3)])
+    assert h["statistic"] == pytest.approx(1.71664 / 1.21111, rel=1e-4)
+    assert h["p_value"] == pytest.approx(0.2338, abs=5e-4)
+    assert homogeneity_warning(n) is None
+    study = pooled_noise([[35.086, 34.317, 35.733, 35.300], [41.323, 47.430, 48.277]], "study")
+    assert study["homogeneity"]["p_value"] == pytest.approx(0.0183, abs=5e-4)
+    w = homogeneity_warning(study)
+    assert w is not None and "0.593, 3.79" in w and "p = 0.018" in w
+    from demcal.calibrate.report import noise_section
+
+    page = noise_section({"noise": study})
+    assert "Bartlett's test of one variance for all: χ² = 5.56 (1 dof), p = 0.018" in page
+    assert "<b>The replicate groups" in page
+    # one group: nothing to test; a group of identical values: the test does not apply
+    assert "homogeneity" not in pooled_noise([[1.0, 2.0]], "one")
+    flat = pooled_noise([[5.0, 5.0], [1.0, 3.0]], "flat")["homogeneity"]
+    assert flat["statistic"] is None and homogeneity_warning(pooled_noise([[5.0, 5.0], [1.0, 3.0]], "f")) is None
 
 
 def test_verification_interval_by_hand():

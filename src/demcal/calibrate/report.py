@@ -21,6 +21,7 @@ from demcal.calibrate.report_html import fmt as _fmt
 from demcal.calibrate.report_html import table_html as _table_html
 from demcal.calibrate.store import RunStore
 from demcal.calibrate.uncertainty import per_target
+from demcal.calibrate.verdict import homogeneity_warning
 from demcal.jsonio import write_json
 
 RESPONSE = "aor_deg"
@@ -301,6 +302,13 @@ def noise_section(cal: dict) -> str:
         body = (f"sd {n['sd']:.3g}° with {n['dof']} degrees of freedom, pooled over {n['groups']} "
                 f"groups of replicate runs ({n['runs']} runs: {html.escape(n['source'])}). The response "
                 "surface's pure error and every verification interval use it.")
+        h = n.get("homogeneity") or {}
+        if h.get("statistic") is not None:
+            sds = ", ".join(f"{v:.3g}°" for v in h["group_sd"])
+            body += (f" Each group's own sd: {sds}; Bartlett's test of one variance for all: "
+                     f"χ² = {h['statistic']:.3g} ({h['dof']} dof), p = {h['p_value']:.2g}.")
+            if (w := homogeneity_warning(n)) is not None:
+                body += f" <b>{html.escape(w[0].upper() + w[1:])}.</b>"
     warn = "".join(f"<li>{html.escape(w)}</li>" for w in cal.get("warnings") or [])
     return f"<h2>Noise of the response</h2><p>{body}</p>" + (f"<ul>{warn}</ul>" if warn else "")
 

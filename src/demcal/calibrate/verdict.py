@@ -12,6 +12,12 @@
 - **Verified** when |ȳ − target| ≤ tolerance (the rule of issue 20). The interval is
   reported beside it and decides the next step when the answer is not verified: an interval
   wider than the tolerance asks for more replicates.
+- **Is pooling fair?** Pooling assumes one noise over the box. With two or more groups,
+  Bartlett's test of equal variances (Snedecor & Cochran 1989, §13.9) says when the groups'
+  sds differ more than chance allows: M = ν ln s² − Σ ν_g ln s_g² over
+  C = 1 + (Σ 1/ν_g − 1/ν) / (3(k − 1)), χ² with k − 1 degrees of freedom. The pooled sd is
+  kept (a campaign's proposals depend on it); the test is reported beside it, with each
+  group's sd, so that a reader knows when one interval is too wide and another too narrow.
 """
 
 from __future__ import annotations
@@ -39,16 +45,56 @@ def pooled_noise(groups: Iterable[Sequence[float]], source: str) -> dict:
     Returns ``{"sd", "dof", "groups", "runs", "source"}``; ``sd`` is None when no group has
     two values (``dof`` 0)."""
     ss, dof, n_groups, runs = 0.0, 0, 0, 0
+    parts: list[tuple[int, float]] = []          # (ν_g, s_g²)
     for g in groups:
         v = np.asarray([x for x in g if isinstance(x, (int, float)) and math.isfinite(x)], dtype=float)
         if len(v) < 2:
             continue
-        ss += float(((v - v.mean()) ** 2).sum())
+        ss_g = float(((v - v.mean()) ** 2).sum())
+        ss += ss_g
         dof += len(v) - 1
         n_groups += 1
         runs += len(v)
+        parts.append((len(v) - 1, ss_g / (len(v) - 1)))
     sd = math.sqrt(ss / dof) if dof else None
-    return {"sd": sd, "dof": dof, "groups": n_groups, "runs": runs, "source": source}
+    out = {"sd": sd, "dof": dof, "groups": n_groups, "runs": runs, "source": source}
+    if len(parts) >= 2:
+        out["homogeneity"] = bartlett(parts)
+    return out
+
+
+def bartlett(parts: Sequence[tuple[int, float]]) -> dict:
+    """Bartlett's test that groups of ``(dof, variance)`` share one variance.
+
+    Returns ``{"test", "statistic", "dof", "p_value", "group_sd"}``; the statistic is None
+    (and p 1) when a group's variance is 0 and not all are (the log is -inf: the test does
+    not apply; a group of identical values says its noise was not resolved)."""
+    nus = np.array([p[0] for p in parts], float)
+    var = np.array([p[1] for p in parts], float)
+    k = len(parts)
+    rec = {"test": "Bartlett", "dof": k - 1, "group_sd": [float(math.sqrt(v)) for v in var]}
+    nu = nus.sum()
+    s2 = float((nus * var).sum() / nu)
+    if s2 == 0 or np.any(var <= 0):
+        return {**rec, "statistic": None, "p_value": 1.0}
+    from scipy.stats import chi2
+
+    m = nu * math.log(s2) - float((nus * np.log(var)).sum())
+    c = 1 + (float((1 / nus).sum()) - 1 / nu) / (3 * (k - 1))
+    stat = m / c
+    return {**rec, "statistic": float(stat), "p_value": float(chi2.sf(stat, k - 1))}
+
+
+def homogeneity_warning(noise: dict, level: float = 0.05) -> str | None:
+    """A line when Bartlett's test rejects one noise for the replicate groups, else None."""
+    h = noise.get("homogeneity") or {}
+    p = h.get("p_value")
+    if p is None or h.get("statistic") is None or p >= level:
+        return None
+    sds = ", ".join(f"{v:.3g}" for v in h["group_sd"])
+    return (f"the replicate groups' sds differ more than chance allows ({sds}; Bartlett's test "
+            f"p = {p:.2g}): the pooled sd {noise['sd']:.3g} is too wide for the quieter groups' "
+            "intervals and too narrow for the noisier ones; the noise is not one over the box")
 
 
 def half_width(sd: float | None, dof: int, n: int) -> float:

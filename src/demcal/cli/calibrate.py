@@ -64,6 +64,7 @@ def calibrate(
     from demcal.calibrate.campaign import run_campaign
     from demcal.calibrate.runner import StopRequested, StopSwitch
     from demcal.calibrate.uncertainty import per_target
+    from demcal.calibrate.verdict import homogeneity_warning
     from demcal.cli._paths import out_dir
     from demcal.errors import SimulationError
 
@@ -176,6 +177,8 @@ def calibrate(
     if n.get("sd") is not None:
         console.print(f"noise: sd {n['sd']:.2f}° ({n['dof']} dof, {n['runs']} runs in {n['groups']} "
                       f"replicate groups: {n['source']})")
+        if (w := homogeneity_warning(n)) is not None:
+            console.print(f"  [yellow]{w}[/yellow]")
     else:
         console.print("noise: not measured (no replicated runs)")
     for name, nb in (cal.get("noise_by_target") or {}).items():
