@@ -8,7 +8,7 @@ the line-fit angle, the heap's shape and the wall time. It resumes: a run whose
     python benchmarks/fidelity_ladder.py --levels quick mid paper --out runs/ladder
     python benchmarks/fidelity_ladder.py --table --out runs/ladder   # markdown for docs/fidelity.md
 
-``--campaign DIR`` adds the verified answers of a finished multi-fidelity campaign
+``--campaign DIR`` adds the answers (verified or not) of a finished multi-fidelity campaign
 (``DIR/calibration.json``) as sets named after their targets; their paper rows are the
 campaign's own verification runs (3 seeds at the paper preset, read from ``DIR/runs``), so
 only their cheap levels are run here:
@@ -55,7 +55,8 @@ FIELDS = ["level", "set", "seed", "angle_deg", "r_squared", "height_diameter_deg
 
 
 def campaign_sets(folder: Path) -> tuple[dict[str, dict[str, float]], dict[str, list[Path]]]:
-    """The verified answers of a multi-fidelity campaign: {target: {key: value}}, and each
+    """The answers of a multi-fidelity campaign, verified or not (the ladder asks how the
+    angle moves with scale, not whether the answer held): {target: {key: value}}, and each
     answer's verification runs at the top level (their result.json files)."""
     cal = json.loads((folder / "calibration.json").read_text())
     key_of = {f["name"]: f["key"] for f in cal["factors"]}
@@ -63,8 +64,6 @@ def campaign_sets(folder: Path) -> tuple[dict[str, dict[str, float]], dict[str, 
     top = mf["levels"][-1]["name"]
     sets, runs = {}, {}
     for sol in cal.get("solutions") or []:
-        if not sol.get("verified"):
-            continue
         name = sol["target"]
         sets[name] = {key_of[n]: float(v) for n, v in sol["factors"].items()}
         group = [r for r in mf["runs"] if r["kind"] == "verification" and r["target"] == name
@@ -198,7 +197,7 @@ def main() -> None:
     ap.add_argument("--seeds", nargs="+", type=int, default=list(SEEDS))
     ap.add_argument("--out", type=Path, default=ROOT / "runs/ladder")
     ap.add_argument("--table", action="store_true", help="print the markdown table and stop")
-    ap.add_argument("--campaign", type=Path, help="add a finished multi-fidelity campaign's verified answers")
+    ap.add_argument("--campaign", type=Path, help="add a finished multi-fidelity campaign's answers")
     a = ap.parse_args()
     top_runs: dict[str, list[Path]] = {}
     if a.campaign:
