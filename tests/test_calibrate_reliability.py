@@ -130,9 +130,12 @@ def test_a_silent_service_is_refused_within_the_connect_timeout():
 
 
 def _start(path, out):
+    # SIGINT as a terminal leaves it: a test run started in the background by a script
+    # (nohup make test &) ignores SIGINT, and its children would inherit that
     return subprocess.Popen([PYTHON, "-m", "demcal", "calibrate", str(path), "--out", str(out)],
                             env=cli_env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)
+                            start_new_session=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
 
 
 def _wait_for_lock(out: Path, proc, timeout=60.0):
