@@ -222,9 +222,7 @@ def run_batch(specs: Sequence[RunSpec], store: RunStore, runs_dir: str | Path, *
         spec = specs[first]
         out_dir = str(runs_dir / k[:16])
         if summary is not None:
-            store.mark_done(k, summary, wall_time_s=summary.get("wall_time_s"),
-                            parameters=spec.parameters, config=spec.config,
-                            code_version=code_version, stage=spec.stage, out_dir=out_dir)
+            _mark_done(store, k, spec, summary, code_version, out_dir)
             outcome.ran += 1
         else:
             store.mark_failed(k, error or "error", parameters=spec.parameters, config=spec.config,
@@ -268,10 +266,14 @@ def _salvage(spec: RunSpec, store: RunStore, runs_dir: Path, key: str,
     run_dir = runs_dir / key[:16]
     summary = salvage_summary(spec.scene, spec.config, run_dir)
     if summary is not None:
-        store.mark_done(key, summary, wall_time_s=summary.get("wall_time_s"),
-                        parameters=spec.parameters, config=spec.config,
-                        code_version=code_version, stage=spec.stage, out_dir=str(run_dir))
+        _mark_done(store, key, spec, summary, code_version, str(run_dir))
     return summary
+
+
+def _mark_done(store: RunStore, key: str, spec: RunSpec, summary: dict, code_version: str,
+               out_dir: str) -> None:
+    store.mark_done(key, summary, wall_time_s=summary.get("wall_time_s"), parameters=spec.parameters,
+                    config=spec.config, code_version=code_version, stage=spec.stage, out_dir=out_dir)
 
 
 def _short_error(exc: BaseException) -> str:

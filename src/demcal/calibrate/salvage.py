@@ -21,13 +21,6 @@ import json
 from pathlib import Path
 
 from demcal.calibrate.store import canonical_json
-from demcal.jsonio import to_jsonable
-
-#: the :class:`~demcal.scenes.repose.ReposeResult` fields ``result.json`` holds under the same name
-_SAME_NAME = ("height_diameter_deg", "heap_height_mm", "n_particles", "n_heap", "n_removed",
-              "n_in_funnel", "stopped_because", "settled_time_s", "simulated_time_s",
-              "wall_time_s", "steps", "dt_s", "seed", "n_inserted", "heap_shape", "engine_runs",
-              "bond_number", "notes", "bulk_density_kg_m3", "profile")
 
 
 def salvage_summary(scene: str, config: dict, run_dir: str | Path) -> dict | None:
@@ -46,21 +39,33 @@ def salvage_summary(scene: str, config: dict, run_dir: str | Path) -> dict | Non
         aor = record["aor"]
         if not isinstance(aor, dict) or not _same_config(record["config"], config):
             return None
-        summary = {name: record.get(name) for name in _SAME_NAME}
-        summary.update({k: aor.get(k) for k in ("angle_deg", "left_deg", "right_deg", "r_squared")})
-        line = record.get("line_fit")
-        summary["line_fit_deg"] = line.get("angle_deg") if isinstance(line, dict) else None
-        summary["aor"] = dict(aor)
-        summary["out_dir"] = str(Path(run_dir))
-        summary["files"] = {**(record.get("files") or {}), "result": "result.json"}
+        summary = _repose_summary(record, aor, Path(run_dir))
     except (OSError, ValueError, KeyError, TypeError, AttributeError):
         return None
     from demcal.scenes.base import heap_responses
 
-    summary = to_jsonable(summary)
     summary["responses"], summary["refused"] = heap_responses(summary)
     summary["salvaged_from"] = str(path)
     return summary
+
+
+def _repose_summary(record: dict, aor: dict, run_dir: Path) -> dict:
+    """The :class:`~demcal.scenes.repose.ReposeResult` that wrote ``record``, rebuilt, and
+    its :func:`~demcal.scenes.repose.result_summary` (what the scene returned). The fields
+    ``result.json`` holds under other names come from ``aor`` and ``line_fit``; the rest
+    under their own (a missing field without a default makes the record unusable)."""
+    from dataclasses import fields
+
+    from demcal.scenes.repose import ReposeResult, result_summary
+
+    line = record.get("line_fit")
+    renamed = {**{k: aor.get(k) for k in ("angle_deg", "left_deg", "right_deg", "r_squared")},
+               "line_fit_deg": line.get("angle_deg") if isinstance(line, dict) else None,
+               "out_dir": str(run_dir),
+               "files": {**(record.get("files") or {}), "result": "result.json"}}
+    values = {f.name: renamed[f.name] if f.name in renamed else record[f.name]
+              for f in fields(ReposeResult) if f.name in renamed or f.name in record}
+    return result_summary(ReposeResult(**values))
 
 
 def _same_config(recorded, config: dict) -> bool:

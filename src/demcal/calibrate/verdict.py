@@ -67,8 +67,8 @@ def bartlett(parts: Sequence[tuple[int, float]]) -> dict:
     """Bartlett's test that groups of ``(dof, variance)`` share one variance.
 
     Returns ``{"test", "statistic", "dof", "p_value", "group_sd"}``; the statistic is None
-    (and p 1) when a group's variance is 0 and not all are (the log is -inf: the test does
-    not apply; a group of identical values says its noise was not resolved)."""
+    (and p 1) when any group's variance is 0 (its log is -inf: the test does not apply; a
+    group of identical values says its noise was not resolved)."""
     nus = np.array([p[0] for p in parts], float)
     var = np.array([p[1] for p in parts], float)
     k = len(parts)
@@ -88,8 +88,7 @@ def bartlett(parts: Sequence[tuple[int, float]]) -> dict:
 def homogeneity_warning(noise: dict, level: float = 0.05) -> str | None:
     """A line when Bartlett's test rejects one noise for the replicate groups, else None."""
     h = noise.get("homogeneity") or {}
-    p = h.get("p_value")
-    if p is None or h.get("statistic") is None or p >= level:
+    if h.get("statistic") is None or (p := h["p_value"]) >= level:
         return None
     sds = ", ".join(f"{v:.3g}" for v in h["group_sd"])
     return (f"the replicate groups' sds differ more than chance allows ({sds}; Bartlett's test "
