@@ -137,3 +137,53 @@ def test_stop_when_settled_false_runs_to_t_end():
     assert build_config(preset="quick").run.stop_when_settled is True
     with pytest.raises(InputError, match="stop_when_settled"):
         build_config(preset="quick", sets=["run.stop_when_settled=3"])
+
+
+def test_settle_probe_is_the_settle_stop_bit_for_bit():
+    """``run.settle_probes`` keeps, while the run goes on, the heap a settle stop with that
+    hold ends with: a stop only breaks the loop, so the probe's state is the stopped
+    run's bit for bit (what lets one 3 s run compare the stop rules, issue 34)."""
+    from demcal.scenes.repose import simulate_pour
+
+    base = ["particles.count=60", "particles.fill=packed", "particle_particle.surface_energy=0",
+            "run.t_end=1.0", "run.output_every=1000", "run.settled_kinetic_energy=1e-8",
+            "run.settled_hold_time=0.03"]
+    stop = simulate_pour(build_config(preset="quick", sets=base))
+    assert stop.stopped_because == "settled" and stop.settle_probes == []
+    on = simulate_pour(build_config(preset="quick", sets=base + [
+        "run.stop_when_settled=false", "run.settle_probes=[0.03, 0.01]"]))
+    assert on.stopped_because == "t_end"
+    assert [s.hold_s for s in on.settle_probes] == [0.01, 0.03]
+    short, same = on.settle_probes
+    assert same.steps == stop.steps and same.time_s == stop.simulated_time_s
+    assert same.settled_since_s == stop.settled_since
+    np.testing.assert_array_equal(same.position, stop.position)
+    np.testing.assert_array_equal(same.radius, stop.radius)
+    assert short.time_s < same.time_s and short.particle_steps < same.particle_steps
+    with pytest.raises(InputError, match="settle_probes"):
+        build_config(preset="quick", sets=["run.settle_probes=[-0.1]"])
+
+
+def test_settle_probes_in_result_json(tmp_path):
+    """A probe at the run's own hold is its final heap: the same figures, profile RMS 0;
+    the run's record also carries its time-step fraction."""
+    import json
+    import math
+
+    from demcal.scenes.repose import run_repose
+
+    cfg = build_config(preset="quick", sets=[
+        "particles.count=60", "particles.fill=packed", "particle_particle.surface_energy=0",
+        "run.t_end=1.0", "run.output_every=1000", "run.settled_kinetic_energy=1e-8",
+        "run.settled_hold_time=0.03", "run.settle_probes=[0.01, 0.03]"])
+    res = run_repose(cfg, tmp_path)
+    rec = json.loads((tmp_path / "result.json").read_text())
+    assert rec["dt_rayleigh_fraction"] == cfg.run.dt_rayleigh_fraction
+    short, same = rec["settle_probes"]
+    assert same["hold_s"] == 0.03 and same["time_s"] == rec["simulated_time_s"]
+    assert same["steps"] == rec["steps"] and same["n_heap"] == rec["n_heap"]
+    assert same["height_diameter_deg"] == res.height_diameter_deg
+    assert same["heap_shape"] == rec["heap_shape"]
+    assert same["profile_rms_mm"] == 0.0 or same["profile_rms_mm"] is None and rec["profile"] is None
+    assert short["time_s"] < same["time_s"]
+    assert math.isfinite(short["height_diameter_deg"])

@@ -124,6 +124,12 @@ class RunConfig(RunSettings):
     neighbour-list skin in units of the smallest radius: the list is rebuilt whenever a
     sphere has moved half of it, so a larger skin means fewer rebuilds while spheres fall
     fast, at the cost of more candidate pairs in the heap (docs/engine.md, "Speed").
+
+    ``settle_probes`` (s): hold times at which the run records what a settle stop with that
+    hold would have measured, while it goes on (to ``t_end`` with ``stop_when_settled =
+    false``, or to its own longer hold). A stop only breaks the loop, so the probe's heap is
+    the one a run stopped there gets, bit for bit; one run thus compares the stop rules
+    (``settle_probes`` in result.json; docs/repose.md, "When to stop").
     """
 
     # the study's test: 3 s simulated, a trajectory frame every 50 ms
@@ -131,6 +137,14 @@ class RunConfig(RunSettings):
     settled_hold_time: float = Field(default=0.1, ge=0)
     stop_when_settled: bool = True
     output_every: float | None = Field(default=0.05, gt=0)
+    settle_probes: list[float] = Field(default_factory=list, max_length=16)
+
+    @field_validator("settle_probes")
+    @classmethod
+    def _probe_holds(cls, v: list[float]) -> list[float]:
+        if any(not (h >= 0 and math.isfinite(h)) for h in v):
+            raise ValueError(f"settle_probes are hold times in s, each >= 0 (got {v})")
+        return sorted(set(float(h) for h in v))
 
 
 class ReposeConfig(InstrumentConfig):

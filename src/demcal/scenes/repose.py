@@ -66,6 +66,36 @@ class ReposeResult(InstrumentResult):
     profile: dict | None = None      # {"x_mm", "y_mm"}: centred on the crest, y above the disc
 
 
+def probe_records(cfg: ReposeConfig, pour: Pour, final_profile: dict | None) -> list[dict]:
+    """The ``settle_probes`` of ``result.json``: each probe's heap (``run.settle_probes``)
+    measured as the run's own heap is, with what stopping there would have cost and
+    ``profile_rms_mm``, the RMS vertical distance from the final heap's profile
+    (:func:`demcal.aor.profile_compare.profile_rms_mm`, both centred on their crests)."""
+    from demcal.aor.profile_compare import profile_rms_mm
+
+    ms, out = cfg.measurement, []
+    for snap in pour.settle_probes:
+        on_disc, _ = heap_selection(cfg, snap.position, snap.radius)
+        m = measure_heap(snap.position[on_disc], snap.radius[on_disc], pixel_mm=ms.pixel_mm,
+                         azimuths_deg=ms.azimuths_deg, per_flank=ms.per_flank,
+                         disc_diameter=cfg.disc.diameter, density=cfg.material.density)
+        fig, prof = fit_figures(m), heap_result_keys(m)["profile"]
+        try:
+            rms = (profile_rms_mm(prof, final_profile)
+                   if prof is not None and final_profile is not None else None)
+        except ValueError:
+            rms = None
+        out.append({"hold_s": snap.hold_s, "time_s": snap.time_s,
+                    "settled_since_s": snap.settled_since_s, "steps": snap.steps,
+                    "particle_steps": snap.particle_steps,
+                    "engine_wall_time_s": snap.engine_wall_time_s, "n_heap": int(on_disc.sum()),
+                    "angle_deg": fig["angle_deg"], "r_squared": fig["r_squared"],
+                    "height_diameter_deg": fig["height_diameter_deg"],
+                    "line_fit_deg": fig["line_fit_deg"], "heap_shape": fig["heap_shape"],
+                    "profile_rms_mm": rms})
+    return out
+
+
 def run_repose(config: ReposeConfig, out_dir, progress: bool = False) -> ReposeResult:
     """Run the AoR test of ``config`` and measure it; write everything to ``out_dir``.
 
@@ -140,6 +170,8 @@ def run_repose(config: ReposeConfig, out_dir, progress: bool = False) -> ReposeR
                                  if pour.engine_wall_time_s > 0 else None),
         "engine_runs": pour.engine_runs,
     }
+    if cfg.run.settle_probes:
+        record["settle_probes"] = probe_records(cfg, pour, heap_keys["profile"])
     write_result_json(out / "result.json", record)
     res.files["result"] = "result.json"
     return res

@@ -16,7 +16,7 @@ run and are counted. The run stops at ``run.t_end`` or once the heap has settled
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -25,7 +25,7 @@ from demcal.config.repose import ReposeConfig
 from demcal.errors import InputError
 from demcal.scenes.instrument.engine import DROP_OUT_DEPTH, build_engine, time_step  # noqa: F401
 from demcal.scenes.instrument.settle import (Feeder, RunLoop, RunOutcome,  # noqa: F401
-                                            SettledCriterion)
+                                            SettledCriterion, SettleProbes, SettleSnapshot)
 from demcal.scenes.packing import Frustum, pack_in_funnel, radii_for_mass, truncated_normal_radii
 #: a sphere slower than this (m/s) is at rest for the ``stop_feed = "rim"`` rule
 REST_SPEED = 0.05
@@ -124,6 +124,7 @@ class Pour(RunOutcome):
     engine_runs: int = 1                   # Simulation objects the pour took (one)
     feed_stopped_s: float | None = None    # when the factory stopped feeding
     feed_stop_reason: str | None = None
+    settle_probes: list[SettleSnapshot] = field(default_factory=list)  # run.settle_probes
 
 
 def rim_occupancy(cfg: ReposeConfig, centres: np.ndarray, radii: np.ndarray,
@@ -181,6 +182,7 @@ def simulate_pour(cfg: ReposeConfig, out_dir=None, progress: bool = False) -> Po
     feed_stop: tuple[float, str] | None = None
 
     crit = SettledCriterion(rc.settled_kinetic_energy, rc.settled_hold_time)
+    probes = SettleProbes(rc.settle_probes)
     stopped = "t_end"
     quiet = False        # the settling criterion held at the last check
     with RunLoop(sim, cfg, dt, n_all=n_all, gid=feeder.gid, radii=radii, out_dir=out_dir,
@@ -198,6 +200,7 @@ def simulate_pour(cfg: ReposeConfig, out_dir=None, progress: bool = False) -> Po
                 feeding = feed_stop is None
             elif not feeding and loop.is_check(step):
                 quiet = crit(sim)
+                probes(crit, sim, loop)
                 if quiet and rc.stop_when_settled:
                     stopped = "settled"
                     loop.last_frame()
@@ -210,4 +213,4 @@ def simulate_pour(cfg: ReposeConfig, out_dir=None, progress: bool = False) -> Po
                 engine_runs=1, kinetic_energy_history=[list(h) for h in crit.history],
                 warnings=warn, feed_stopped_s=None if feed_stop is None else feed_stop[0],
                 feed_stop_reason=None if feed_stop is None else feed_stop[1],
-                engine_profile_s=dict(sim.timings))
+                engine_profile_s=dict(sim.timings), settle_probes=probes.snapshots)

@@ -69,6 +69,47 @@ class SettledCriterion:
         return t - self.settled_since >= self.hold_time - 1e-12
 
 
+@dataclass(kw_only=True)
+class SettleSnapshot:
+    """The bed as a settle stop with hold ``hold_s`` would have left it (one settle probe)."""
+
+    hold_s: float                 # the probe's hold time, s
+    time_s: float                 # when the stop would have come, s
+    settled_since_s: float        # start of the quiet interval it would have ended, s
+    position: np.ndarray          # (M, 3) the spheres then, m
+    radius: np.ndarray            # (M,)
+    steps: int                    # engine steps to then
+    particle_steps: int           # particle-steps to then
+    engine_wall_time_s: float     # engine wall time to then, s
+
+
+class SettleProbes:
+    """Snapshots of the bed at the moments a :class:`SettledCriterion` with each of
+    ``holds`` (s) would have stopped the run, taken while the run goes on.
+
+    A stop only ends the stepping, so what a probe keeps is, bit for bit, the state a run
+    stopped by that hold ends with. A probe fires once: a later burst that restarts the
+    quiet clock does not undo a stop that would already have happened.
+    """
+
+    def __init__(self, holds):
+        self.holds = sorted(float(h) for h in holds)
+        self.snapshots: list[SettleSnapshot] = []
+
+    def __call__(self, crit: "SettledCriterion", sim, loop: "RunLoop") -> None:
+        if crit.settled_since is None:
+            return
+        t = float(sim.time)
+        while len(self.snapshots) < len(self.holds):
+            hold = self.holds[len(self.snapshots)]
+            if t - crit.settled_since < hold - 1e-12:
+                return
+            self.snapshots.append(SettleSnapshot(
+                hold_s=hold, time_s=t, settled_since_s=float(crit.settled_since),
+                position=sim.positions.copy(), radius=sim.radii.copy(), steps=int(sim.step_count),
+                particle_steps=int(loop.particle_steps), engine_wall_time_s=float(loop.engine_wall)))
+
+
 class Feeder:
     """A particle factory: batches of the run's spheres (``radii``, drawn once from the
     seed) packed at free places of ``zone`` with the run's generator ``rng`` and inserted
