@@ -8,7 +8,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from demcal.calibrate.verdict.intervals import (credible_intervals, gaussian_logpost, metropolis, rsm_predictor)
+from demcal.calibrate.verdict.intervals import (credible_intervals, gaussian_logpost, joint_spread, metropolis,
+                                                rsm_predictor)
 
 
 def test_metropolis_recovers_a_gaussian_posterior_interval():
@@ -68,3 +69,26 @@ def test_the_fast_gp_predictor_is_scikit_learns():
     np.testing.assert_allclose(m2, m1, rtol=0, atol=1e-9)
     np.testing.assert_allclose(s2, s1, rtol=1e-7)
     assert math.isfinite(float(s2.min())) and s2.min() > 0
+
+
+def test_joint_spread_against_hand_computed_boxes():
+    """The box volume holding 90 % of the draws and the generalized sd, on draws whose
+    answers are known: even over the box, over half of it, in one cell, in two."""
+    rng = np.random.default_rng(0)
+    lows, highs = [0.5, 0.1, 0.03], [0.9, 0.15, 0.06]
+    span = np.subtract(highs, lows)
+    U = rng.random((200_000, 3))
+    even = joint_spread(lows + U * span, lows, highs)
+    assert even["box_volume_fraction"] == pytest.approx(0.9, abs=0.02)   # fullest first: ≤ 0.9
+    assert even["generalized_sd"] == pytest.approx(1 / math.sqrt(12), rel=0.01)
+    half = U.copy()
+    half[:, 1] *= 0.5                                  # μr in the lower half only
+    h = joint_spread(lows + half * span, lows, highs)
+    assert h["box_volume_fraction"] == pytest.approx(0.45, abs=0.01)
+    # sd of the squeezed factor halves: det^(1/6) falls by 2^(1/3)
+    assert h["generalized_sd"] == pytest.approx(even["generalized_sd"] / 2 ** (1 / 3), rel=0.01)
+    one = lows + (0.33 + 0.05 * rng.random((1000, 3))) * span   # all in cell (3, 3, 3)
+    assert joint_spread(one, lows, highs)["box_volume_fraction"] == pytest.approx(1e-3)
+    two = np.vstack([one, one + 0.5 * span])                     # and in cell (8, 8, 8)
+    assert joint_spread(two, lows, highs)["box_volume_fraction"] == pytest.approx(2e-3)
+    assert math.isnan(joint_spread(one[:1], lows, highs)["generalized_sd"])

@@ -11,6 +11,7 @@ by the pipeline.
 from __future__ import annotations
 
 import html
+import math
 from pathlib import Path
 
 import numpy as np
@@ -636,4 +637,16 @@ def intervals_section(rec: dict, png: str = "intervals.png", target: str | None 
             f"<p>{html.escape(rec['method'])}; {rec['samples']} draws, acceptance {rec['acceptance']:.2f}. "
             f"Likelihood: {html.escape(rec['likelihood'])}."
             + (f" Held at their centre (no interval): {html.escape(held)}." if held else "")
-            + "</p>" + _table_html(pd.DataFrame(rows)) + f'<p><img src="{html.escape(png)}"></p>')
+            + "</p>" + _table_html(pd.DataFrame(rows)) + _joint_text(rec.get("joint"))
+            + f'<p><img src="{html.escape(png)}"></p>')
+
+
+def _joint_text(joint: dict | None) -> str:
+    """The joint posterior's share of the box (``intervals.joint``), which the 1-D
+    intervals hide."""
+    if not joint or not math.isfinite(joint.get("box_volume_fraction", math.nan)):
+        return ""
+    return (f"<p>Jointly, {joint['mass']:.0%} of the draws lie in "
+            f"{joint['box_volume_fraction']:.1%} of the factor box ({joint['cells_per_factor']} "
+            f"cells per factor); generalized sd {joint['generalized_sd']:.3f} of the ranges "
+            "(0.289 for draws spread evenly over the box).</p>")

@@ -124,6 +124,38 @@ def credible_intervals(draws_actual: np.ndarray, names: Sequence[str], lows: Seq
     return out
 
 
+def joint_spread(draws_actual: np.ndarray, lows: Sequence[float], highs: Sequence[float], *,
+                 cells: int = 10, mass: float = LEVEL) -> dict[str, float]:
+    """How much of the factor box the joint posterior fills (what 1-D intervals hide: a
+    band across the box projects onto every axis whole).
+
+    With ``u = (x - low)/(high - low)`` the draws in range units:
+
+    * ``box_volume_fraction``: the box cut into ``cells`` per factor (``cells**d`` cells),
+      the fewest cells, fullest first, that hold ``mass`` of the draws, as a fraction of
+      all cells (a histogram's highest-density region: 0.9 for draws spread evenly,
+      1/cells**d for draws all in one cell);
+    * ``generalized_sd``: det(cov u)^(1/(2d)), the geometric mean of the principal sd's
+      (1/sqrt(12) = 0.289 for draws spread evenly over the box).
+    """
+    X = np.asarray(draws_actual, float)
+    lo, hi = np.asarray(lows, float), np.asarray(highs, float)
+    if X.ndim != 2 or len(X) < 2 or X.shape[1] != lo.size:
+        return {"box_volume_fraction": float("nan"), "generalized_sd": float("nan"),
+                "cells_per_factor": cells, "mass": mass}
+    U = (X - lo) / (hi - lo)
+    d = U.shape[1]
+    idx = np.clip(np.floor(U * cells).astype(np.int64), 0, cells - 1)
+    flat = np.ravel_multi_index(idx.T, (cells,) * d)
+    counts = np.sort(np.bincount(flat, minlength=cells ** d))[::-1]
+    need = int(np.searchsorted(np.cumsum(counts), mass * len(U) - 1e-9) + 1)
+    cov = np.atleast_2d(np.cov(U, rowvar=False))
+    det = float(np.linalg.det(cov))
+    return {"box_volume_fraction": need / cells ** d,
+            "generalized_sd": det ** (1.0 / (2 * d)) if det > 0 else 0.0,
+            "cells_per_factor": cells, "mass": mass}
+
+
 def rsm_predictor(results: Sequence, fit_data: Sequence) -> Callable:
     """``predict(X actual (k, d)) -> (mean (k, m), sd (k, m))`` of response surfaces
     (:class:`demcal.doe.analysis.ResponseSurfaceResult`, each with the table it was fitted
@@ -158,4 +190,5 @@ def interval_record(names, lows, highs, draws_actual, acceptance, method: str, l
     return {"level": LEVEL, "method": method, "likelihood": likelihood,
             "samples": int(len(draws_actual)), "acceptance": float(acceptance),
             "factors": credible_intervals(draws_actual, names, lows, highs, best) if len(draws_actual) else {},
+            "joint": joint_spread(draws_actual, lows, highs),
             "held": dict(held or {})}
