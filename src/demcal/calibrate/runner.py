@@ -289,7 +289,9 @@ def _advance(bar, task, summary: dict | None, n: int) -> None:
     if summary is not None:
         shown = []
         for name, v in list((summary.get("responses") or {}).items())[:3]:
-            shown.append(f"{name} {v:.1f}°" if isinstance(v, (int, float)) else f"{name} n/a")
+            # degrees only where the response is an angle (cohesive_index is in mm)
+            unit = "°" if name.endswith("_deg") else ""
+            shown.append(f"{name} {v:.1f}{unit}" if isinstance(v, (int, float)) else f"{name} n/a")
         info = "last: " + (", ".join(shown) or "done")
     else:
         info = "last run failed"
