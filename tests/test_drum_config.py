@@ -204,3 +204,25 @@ def test_the_example_campaigns_validate(name):
         assert run["run"]["rolling_model"] == "C"
     else:
         assert used_scenes(cfg) == ["repose"]
+
+
+def test_a_preset_the_file_shadows_is_warned_of():
+    """``--preset paper`` on a file written out for the quick preset keeps the file's own
+    values (a file's tables override its preset): say so, once, naming the keys."""
+    import warnings
+
+    from demcal.config.base import read_toml
+    from demcal.config.drum import build_config as drum_config
+    from demcal.config.repose import build_config as repose_config
+
+    quick = read_toml(EXAMPLES / "drum_quick.toml")
+    with pytest.warns(UserWarning, match=r"--preset paper: .*drum\.diameter.*preset = \"paper\""):
+        cfg = drum_config(quick, preset="paper")
+    assert cfg.drum.diameter == quick["drum"]["diameter"]            # the file's value won
+    with pytest.warns(UserWarning, match=r"particles\.stop_feed"):
+        repose_config(read_toml(EXAMPLES / "repose_quick.toml"), preset="paper")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        drum_config({"preset": "quick"}, preset="paper")             # nothing shadowed
+        drum_config(quick, preset="quick")                           # the file's own preset
+        drum_config(quick)

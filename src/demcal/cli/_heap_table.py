@@ -3,6 +3,8 @@ by the three methods, its shape, and the run's counts and times."""
 
 from __future__ import annotations
 
+import warnings
+
 
 def fmt(x, spec: str, unit: str = "") -> str:
     """``x`` formatted, or "n/a" when it is None or NaN."""
@@ -49,6 +51,12 @@ def print_table(title: str, rows: list[tuple[str, str]], notes: list[str]) -> No
         console.print(f"[yellow]note:[/yellow] {note}")
 
 
+def _one_line_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    import typer
+
+    typer.echo(f"warning: {message}", err=True)
+
+
 def run_test_verb(*, config, out, preset, sets, force: bool, json_out: bool, load, run, rows,
                   title: str) -> None:
     """The body every test's verb shares (``demcal repose``, ``demcal cylinder``): check
@@ -60,7 +68,9 @@ def run_test_verb(*, config, out, preset, sets, force: bool, json_out: bool, loa
     from demcal.scenes.instrument.record import result_summary
 
     out_dir(out, "--out")
-    cfg = load(config, preset=preset, sets=sets, force=force)
+    with warnings.catch_warnings():
+        warnings.showwarning = _one_line_warning   # a preset the file shadows: one line
+        cfg = load(config, preset=preset, sets=sets, force=force)
     with sigterm_as_exit():
         res = run(cfg, out, progress=not json_out)
     if json_out:

@@ -90,6 +90,33 @@ def preset_data(presets: dict[str, dict], name: str) -> dict:
     return copy.deepcopy(presets[name])
 
 
+def _leaves(d: dict, prefix: str = ""):
+    for k, v in d.items():
+        if isinstance(v, dict):
+            yield from _leaves(v, f"{prefix}{k}.")
+        else:
+            yield f"{prefix}{k}", v
+
+
+def _warn_shadowed(preset: str, file_preset: str, preset_tables: dict, data: dict,
+                   source: str) -> None:
+    """Warn when ``--preset`` names another preset than the file's and the file sets some of
+    that preset's keys itself: the file wins (defaults ← preset ← file), so those keep the
+    file's values and the run is not the preset the user named."""
+    import warnings
+
+    flat = dict(_leaves({k: v for k, v in data.items() if k != "preset"}))
+    shadowed = [k for k, v in _leaves(preset_tables) if k in flat and flat[k] != v]
+    if shadowed:
+        more = f" and {len(shadowed) - 4} more" if len(shadowed) > 4 else ""
+        warnings.warn(
+            f"--preset {preset}: {source} was written for preset {file_preset!r} and sets "
+            f"{', '.join(shadowed[:4])}{more} itself, so these keep the file's values, not the "
+            f"{preset} preset's (a file's tables override its preset); for the {preset} preset "
+            f"as shipped, use a file with preset = \"{preset}\" and only the tables you change",
+            stacklevel=3)
+
+
 def layer_config(model: type[M], presets: dict[str, dict], data: dict | None, *,
                  preset: str | None, sets: list[str] | tuple[str, ...], source: str,
                  force: bool, preset_hint: str) -> M:
@@ -102,6 +129,8 @@ def layer_config(model: type[M], presets: dict[str, dict], data: dict | None, *,
         raise InputError(f"{source}: preset: expected a name ({preset_hint})")
     defaults = model().model_dump(exclude={"preset"})
     base = deep_merge(defaults, preset_data(presets, name)) if name is not None else defaults
+    if preset is not None and data.get("preset") not in (None, preset):
+        _warn_shadowed(preset, str(data["preset"]), preset_data(presets, preset), data, source)
     merged = deep_merge(base, data)
     merged = deep_merge(merged, apply_sets({}, sets))
     if name is not None:
