@@ -156,6 +156,7 @@ def run_drum(config: DrumConfig, out_dir, progress: bool = False) -> DrumResult:
         "wall_time_s": res.wall_time_s,
         "steps": res.steps,
         "dt_s": res.dt_s,
+        "dt_rayleigh_fraction": cfg.run.dt_rayleigh_fraction,
         "particle_steps": run.particle_steps,
         "engine_wall_time_s": run.engine_wall_time_s,
         "engine_profile_s": run.engine_profile_s,
