@@ -81,6 +81,10 @@ def test_joint_spread_against_hand_computed_boxes():
     even = joint_spread(lows + U * span, lows, highs)
     assert even["box_volume_fraction"] == pytest.approx(0.9, abs=0.02)   # fullest first: ≤ 0.9
     assert even["generalized_sd"] == pytest.approx(1 / math.sqrt(12), rel=0.01)
+    assert even["even_reference"] == pytest.approx(even["box_volume_fraction"], abs=0.01)
+    few = joint_spread(lows + U[:4800] * span, lows, highs)   # ~5 draws a cell: full by chance
+    assert 0.7 < few["even_reference"] < 0.85
+    assert few["box_volume_fraction"] == pytest.approx(few["even_reference"], abs=0.03)
     half = U.copy()
     half[:, 1] *= 0.5                                  # μr in the lower half only
     h = joint_spread(lows + half * span, lows, highs)

@@ -648,5 +648,5 @@ def _joint_text(joint: dict | None) -> str:
         return ""
     return (f"<p>Jointly, {joint['mass']:.0%} of the draws lie in "
             f"{joint['box_volume_fraction']:.1%} of the factor box ({joint['cells_per_factor']} "
-            f"cells per factor); generalized sd {joint['generalized_sd']:.3f} of the ranges "
-            "(0.289 for draws spread evenly over the box).</p>")
+            f"cells per factor; as many draws spread evenly: {joint['even_reference']:.1%}); "
+            f"generalized sd {joint['generalized_sd']:.3f} of the ranges (0.289 spread evenly).</p>")

@@ -133,27 +133,39 @@ def joint_spread(draws_actual: np.ndarray, lows: Sequence[float], highs: Sequenc
 
     * ``box_volume_fraction``: the box cut into ``cells`` per factor (``cells**d`` cells),
       the fewest cells, fullest first, that hold ``mass`` of the draws, as a fraction of
-      all cells (a histogram's highest-density region: 0.9 for draws spread evenly,
-      1/cells**d for draws all in one cell);
+      all cells (a histogram's highest-density region: 1/cells**d for draws all in one
+      cell, ``mass`` for draws spread evenly once there are many per cell);
+    * ``even_reference``: the same for as many draws spread evenly at random over the box
+      (fixed seed): with few draws per cell the fullest cells are full by chance, so an
+      even spread of 4 800 draws over 10³ cells reads 0.77, not 0.9; compare with it;
     * ``generalized_sd``: det(cov u)^(1/(2d)), the geometric mean of the principal sd's
       (1/sqrt(12) = 0.289 for draws spread evenly over the box).
     """
     X = np.asarray(draws_actual, float)
     lo, hi = np.asarray(lows, float), np.asarray(highs, float)
     if X.ndim != 2 or len(X) < 2 or X.shape[1] != lo.size:
-        return {"box_volume_fraction": float("nan"), "generalized_sd": float("nan"),
-                "cells_per_factor": cells, "mass": mass}
+        return {"box_volume_fraction": float("nan"), "even_reference": float("nan"),
+                "generalized_sd": float("nan"), "cells_per_factor": cells, "mass": mass}
     U = (X - lo) / (hi - lo)
+    d = U.shape[1]
+    cov = np.atleast_2d(np.cov(U, rowvar=False))
+    det = float(np.linalg.det(cov))
+    even = np.random.default_rng(0).random(U.shape)
+    return {"box_volume_fraction": _hdr_fraction(U, cells, mass),
+            "even_reference": _hdr_fraction(even, cells, mass),
+            "generalized_sd": det ** (1.0 / (2 * d)) if det > 0 else 0.0,
+            "cells_per_factor": cells, "mass": mass}
+
+
+def _hdr_fraction(U: np.ndarray, cells: int, mass: float) -> float:
+    """The fewest of the ``cells**d`` cells, fullest first, holding ``mass`` of the draws
+    ``U`` (range units), as a fraction of all cells."""
     d = U.shape[1]
     idx = np.clip(np.floor(U * cells).astype(np.int64), 0, cells - 1)
     flat = np.ravel_multi_index(idx.T, (cells,) * d)
     counts = np.sort(np.bincount(flat, minlength=cells ** d))[::-1]
     need = int(np.searchsorted(np.cumsum(counts), mass * len(U) - 1e-9) + 1)
-    cov = np.atleast_2d(np.cov(U, rowvar=False))
-    det = float(np.linalg.det(cov))
-    return {"box_volume_fraction": need / cells ** d,
-            "generalized_sd": det ** (1.0 / (2 * d)) if det > 0 else 0.0,
-            "cells_per_factor": cells, "mass": mass}
+    return need / cells ** d
 
 
 def rsm_predictor(results: Sequence, fit_data: Sequence) -> Callable:
