@@ -24,9 +24,11 @@ def test_presets_load_and_layer():
     paper = load_cylinder_config(EXAMPLES / "cylinder_paper.toml")
     assert paper.cylinder.height / paper.cylinder.diameter == pytest.approx(2.0)
     assert paper.plate.diameter == pytest.approx(3 * paper.cylinder.diameter)
-    over = load_cylinder_config(EXAMPLES / "cylinder_quick.toml", preset="paper",
-                                sets=["cylinder.lift_speed=0.02"])
+    with pytest.warns(UserWarning, match=r"--preset paper: .* sets run\.t_end itself"):
+        over = load_cylinder_config(EXAMPLES / "cylinder_quick.toml", preset="paper",
+                                    sets=["cylinder.lift_speed=0.02"])
     assert over.preset == "paper" and over.cylinder.lift_speed == 0.02
+    assert over.run.t_end == quick.run.t_end   # the file's own value, as the warning says
 
 
 @pytest.mark.parametrize("sets, match", [

@@ -36,6 +36,8 @@ def test_presets_layer_and_count_the_fill():
     assert paper.drum.diameter == pytest.approx(0.084)
     assert paper.drum.depth >= 8 * 2 * paper.particles.radius_mean
     assert load_drum_config(EXAMPLES / "drum_quick.toml").drum.diameter == pytest.approx(0.05)
+    # the paper example is the preset as shipped, key for key
+    assert load_drum_config(EXAMPLES / "drum_paper.toml").model_dump() == paper.model_dump()
 
 
 @pytest.mark.parametrize("sets, match", [

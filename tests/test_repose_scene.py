@@ -133,7 +133,7 @@ def test_stop_when_settled_false_runs_to_t_end():
     assert full.stopped_because == "t_end"
     assert full.simulated_time_s == pytest.approx(0.05, abs=full.dt)
     assert full.settled_since == pytest.approx(stops.settled_since)
-    assert build_config(preset="paper").run.stop_when_settled is False
+    assert build_config(preset="paper").run.stop_when_settled is True   # issue 34: same heap
     assert build_config(preset="quick").run.stop_when_settled is True
     with pytest.raises(InputError, match="stop_when_settled"):
         build_config(preset="quick", sets=["run.stop_when_settled=3"])

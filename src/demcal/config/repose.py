@@ -182,13 +182,14 @@ class ReposeConfig(InstrumentConfig):
 # Presets: partial tables laid over the model defaults (which are the study's instrument).
 PRESETS: dict[str, dict] = {
     # The study's scale: 1 mm spheres fed at 30 000 /s through a 40 mm outlet 150 mm above the
-    # 150 mm disc until spheres at rest line 15 % of the rim (at most 60 000), and 3 s simulated
-    # as in the study (not stopped once settled). Fed until half the rim was lined (16 Dec), the
+    # 150 mm disc until spheres at rest line 15 % of the rim (at most 60 000), stopped once
+    # settled (at most the study's 3 s): the settle stop's heap is the 3 s heap to 0.001°
+    # (issue 34; docs/repose.md, "When to stop"). Fed until half the rim was lined (16 Dec), the
     # heap grew past its Gaussian shape into a dome convex down to its foot, which the Gaussian
     # method refuses; the trajectory's frames show a Gaussian heap while ~22 000 spheres lay on
     # the disc, which the 15 % rule stops at. docs/repose.md, "The paper preset".
     "paper": {"particles": {"feed_rate": 30000.0, "stop_feed": "rim", "rim_fraction": 0.15},
-              "run": {"stop_when_settled": False, "output_every": 0.25}},
+              "run": {"output_every": 0.25}},
     # Between the two (issue 22's scale ladder, docs/fidelity.md): the paper preset's shape at
     # 40 % of its size: a 60 mm disc, a 24 mm outlet 60 mm above it, spheres fed at 8000 /s
     # until spheres at rest line 15 % of the rim (at most 3000), stopped once settled.
