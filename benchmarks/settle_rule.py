@@ -113,8 +113,8 @@ def table(runs: Path) -> str:
     s = summary(runs)
     lines = ["| material | seeds | 3 s angle ° (each) | seed sd ° | hold s | stop at s (each) | "
              "probe − 3 s, Gaussian ° (each) | probe − 3 s, H/D ° | profile RMS mm (max) | "
-             "particle-steps of the 3 s run | accepted (≤ sd/4) |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+             "particle-steps of the 3 s run | engine time of the 3 s run | accepted (≤ sd/4) |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for mat, m in s.items():
         for h, d in m["holds"].items():
             lines.append(
@@ -125,6 +125,7 @@ def table(runs: Path) -> str:
                 f"{', '.join(_fmt(x, '+.3f') for x in d['diff_hd_deg'])} | "
                 f"{_fmt(max((x for x in d['rms_mm'] if x is not None), default=None), '.3f')} | "
                 f"{statistics.fmean(d['steps_fraction']) * 100:.1f} % | "
+                f"{statistics.fmean(d['engine_fraction']) * 100:.1f} % | "
                 f"{'yes' if d['accepted'] else 'no'} |")
     return "\n".join(lines)
 
