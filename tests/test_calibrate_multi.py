@@ -55,6 +55,8 @@ def test_study_three_targets_find_the_unique_solution_and_pin_every_direction(tm
         f = iv["factors"][n]
         assert f["low"] <= v <= f["high"], (n, f)
         assert f["high"] - f["low"] < 0.1            # pinned: well under a tenth of the range
+    # jointly too: 90 % of the draws in a few of the 10³ cells (a cube of 0.1 would be 1-8)
+    assert iv["joint"]["box_volume_fraction"] <= 0.01 and iv["joint"]["generalized_sd"] < 0.05
     for png in ("identifiability.png", "intervals.png"):
         assert (tmp_path / "all3" / png).is_file()
     html = (tmp_path / "all3" / "report.html").read_text()
@@ -75,6 +77,9 @@ def test_study_the_angle_alone_leaves_two_directions_and_names_them(tmp_path):
         assert abs(v @ S) / np.linalg.norm(S) < 1e-6
     # and the intervals are wide along them: wider than with all three targets
     assert max(f["high"] - f["low"] for f in cal["intervals"]["factors"].values()) > 0.3
+    # a sheet across the box (two free directions): many cells, not a few
+    assert cal["intervals"]["joint"]["box_volume_fraction"] > 0.05
+    print("joint, angle alone:", cal["intervals"]["joint"])
     print(f"study, angle alone: {wall:.1f} s, {words}")
 
 
@@ -135,3 +140,6 @@ def test_bayes_the_angle_alone_leaves_two_directions(tmp_path):
     assert all(" with " in u["words"] or "alone" in u["words"] for u in ide["unresolved"])
     # the GP's posterior of the factors spreads along the unresolved plane
     assert max(f["high"] - f["low"] for f in cal["intervals"]["factors"].values()) > 0.3
+    # a sheet across the box (two free directions): many cells, not a few
+    assert cal["intervals"]["joint"]["box_volume_fraction"] > 0.05
+    print("joint, angle alone:", cal["intervals"]["joint"])
