@@ -34,6 +34,8 @@ def test_presets_layer_and_count_the_fill():
     assert over.run.t_end == pytest.approx(1.9) and over.n_spheres == 200
     paper = build_config(preset="paper")
     assert paper.drum.diameter == pytest.approx(0.084)
+    # a cohesive bed under type A stands as a lump the bore slides under: the paper drum is C
+    assert paper.particle_particle.surface_energy > 0 and paper.run.rolling_model == "C"
     assert paper.drum.depth >= 8 * 2 * paper.particles.radius_mean
     assert load_drum_config(EXAMPLES / "drum_quick.toml").drum.diameter == pytest.approx(0.05)
     # the paper example is the preset as shipped, key for key

@@ -152,8 +152,11 @@ PRESETS: dict[str, dict] = {
     # GranuDrum-like: an 84 mm drum, half full, at 15 rpm (the instrument runs 2-60 rpm),
     # a slice 10 sphere diameters deep (7 673 spheres of 1 mm). 2 s of spin-up (half
     # a turn), 4 s measured (a turn), a frame every 0.1 s (41 frames).
+    # Rolling type C: the preset's material is cohesive (Bo 3.8), and under type A its bed
+    # stood as a lump the bore slid under (Ω_bed/Ω 0.009, 25 Dec; docs/drum.md).
     "paper": {"drum": {"diameter": 0.084, "depth": 0.02, "speed_rpm": 15.0},
-              "run": {"spin_up_time": 2.0, "window_time": 4.0, "frame_interval": 0.1}},
+              "run": {"spin_up_time": 2.0, "window_time": 4.0, "frame_interval": 0.1,
+                      "rolling_model": "C"}},
     # Small and fast: a 50 mm drum, half full, 30 rpm (Fr = 0.025), a slice 5 sphere
     # diameters deep (about 1 400 spheres of 1 mm); 1 s of spin-up (half a turn), 1.5 s
     # measured, a frame every 0.05 s (31 frames); cohesionless as the other quick presets.
