@@ -230,3 +230,21 @@ def test_a_preset_the_file_shadows_is_warned_of():
         drum_config({"preset": "quick"}, preset="paper")             # nothing shadowed
         drum_config(quick, preset="quick")                           # the file's own preset
         drum_config(quick)
+
+
+def test_a_campaign_whose_tests_run_different_rolling_models_is_warned(tmp_path):
+    """rolling_friction is the coefficient of a different law under A and C: a campaign
+    whose funnel runs A (the default) and whose drum runs C (the paper drum) says so."""
+    from demcal.calibrate.conditions import rolling_model_lines
+    from demcal.config.campaign import load_campaign
+
+    text = (EXAMPLES / "campaign_drum.toml").read_text().replace(
+        'set = ["run.rolling_model=C"]\n', "", 2)
+    mixed = tmp_path / "mixed.toml"
+    mixed.write_text(text.replace('[scenes.drum]\npreset = "quick"', '[scenes.drum]\npreset = "paper"'))
+    lines = rolling_model_lines(*load_campaign(mixed))
+    assert len(lines) == 1 and "repose A, drum C" in lines[0]
+    alike = tmp_path / "alike.toml"
+    alike.write_text(text)                                   # both quick, both A
+    assert rolling_model_lines(*load_campaign(alike)) == []
+    assert rolling_model_lines(*load_campaign(EXAMPLES / "campaign_drum.toml")) == []   # both C

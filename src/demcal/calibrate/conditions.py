@@ -185,6 +185,31 @@ def check_campaign_scenes(cfg: CampaignConfig, here: Path) -> None:
                 scene.run_config(settings, here, mids, 0, t.set)
 
 
+def rolling_model_lines(cfg: CampaignConfig, here: Path) -> list[str]:
+    """A warning when the campaign's tests run different rolling models: a factor on
+    ``rolling_friction`` then sets the coefficient of a different law in each (EDEM's type A
+    brakes a body's own spin, type C the spin relative to its partner; a drum's cohesive bed
+    needs C, docs/drum.md). Scenes whose configs have no ``run.rolling_model`` (external
+    simulators) are left out."""
+    from demcal.scenes.base import get_scene
+
+    mids = {f.key: f.center if f.center is not None else 0.5 * (f.low + f.high) for f in cfg.factors}
+    models: dict[str, str] = {}
+    for name in used_scenes(cfg):
+        try:
+            run = get_scene(name).run_config(settings_for(cfg, name), here, mids, 0).get("run") or {}
+        except (InputError, NotImplementedError, AttributeError):
+            continue
+        if isinstance(run, dict) and run.get("rolling_model") in ("A", "C"):
+            models[name] = run["rolling_model"]
+    if len(set(models.values())) < 2:
+        return []
+    said = ", ".join(f"{n} {m}" for n, m in models.items())
+    return [f"warning: the tests run different rolling models ({said}): rolling_friction is the "
+            "coefficient of a different law in each; set run.rolling_model alike in every "
+            "test's set (docs/drum.md, \"Cohesion and rolling type A\")"]
+
+
 # ------------------------------------------------------------------ a run's value for a target
 
 def _named_response(summary: dict, which: str) -> float:

@@ -74,7 +74,9 @@ def calibrate(
     _stop_on_sigusr1(switch)
 
     def bond_numbers(cfg, here) -> None:   # stderr: --json keeps stdout clean
-        for line in bond_number_lines(cfg, here):
+        from demcal.calibrate.conditions import rolling_model_lines
+
+        for line in bond_number_lines(cfg, here) + rolling_model_lines(cfg, here):
             typer.echo(line, err=True)
 
     def warn(line: str, info: bool = False) -> None:   # said before the stage it concerns runs
