@@ -108,6 +108,24 @@ class Adoption:
                 "reason": self.reason, "at_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
 
 
+def current_config(scene: str, config: dict) -> dict:
+    """A stored run's config as this code's model resolves it: validated again, so that a
+    key added since with a default (``run.settle_probes = []``) is filled in, as the
+    campaign's own ``run_config`` now writes it. The reproduction runs this config, so a
+    default that changed the run would show there. A scene without a config model (an
+    external command) or a config the model refuses is left as stored."""
+    from demcal.errors import InputError
+    from demcal.scenes.base import get_scene
+
+    try:
+        model = get_scene(scene).config_class()
+        return model.model_validate(config).model_dump(mode="json")
+    # not one of demcal's tests (no config_class), or no longer valid (pydantic's
+    # ValidationError is a ValueError): compare it as stored
+    except (AttributeError, NotImplementedError, InputError, ValueError, TypeError):
+        return config
+
+
 def older_versions(store: RunStore, version, scenes: list[str]) -> dict[str, list[RunRecord]]:
     """Finished runs of code versions other than this one, by version, less those already
     adopted (their key under this version is done). ``version``: one version, or a callable
@@ -122,7 +140,7 @@ def older_versions(store: RunStore, version, scenes: list[str]) -> dict[str, lis
                 out.setdefault(r.code_version, []).append(r)
             continue
         now = version_for(version, s, r.config)
-        if r.code_version == now or store.is_done(run_key(r.config, now, scene=s)):
+        if r.code_version == now or store.is_done(run_key(current_config(s, r.config), now, scene=s)):
             continue
         out.setdefault(r.code_version, []).append(r)
     return out
@@ -176,8 +194,8 @@ def adopt_runs(store: RunStore, runs_dir: Path, version, scenes: list[str], *, e
             continue
         picks = [(g, min(rs, key=lambda r: (r.wall_time_s if r.wall_time_s is not None else math.inf, r.key)))
                  for g, rs in sorted(groups.items())]
-        specs = [RunSpec(config=r.config, parameters=r.parameters, stage="adoption check", scene=g[0])
-                 for g, r in picks]
+        specs = [RunSpec(config=current_config(g[0], r.config), parameters=r.parameters,
+                         stage="adoption check", scene=g[0]) for g, r in picks]
         with tempfile.TemporaryDirectory(prefix=".adopt-", dir=runs_dir.parent) as tmp:
             with RunStore(Path(tmp) / "check.sqlite") as scratch:
                 outcome = run_batch(specs, scratch, Path(tmp) / "runs", code_version=version,
@@ -202,14 +220,15 @@ def adopt_runs(store: RunStore, runs_dir: Path, version, scenes: list[str], *, e
         for r, s in known:
             if s is None:
                 continue
-            now = version_for(version, s, r.config)
-            new_key = run_key(r.config, now, scene=s)
+            cur = current_config(s, r.config)
+            now = version_for(version, s, cur)
+            new_key = run_key(cur, now, scene=s)
             if store.is_done(new_key):
                 continue
             dst = runs_dir / new_key[:16]
             _copy_tree(_run_dir(r, runs_dir), dst)
             store.mark_done(new_key, r.result or {}, wall_time_s=r.wall_time_s, parameters=r.parameters,
-                            config=r.config, code_version=now, stage=r.stage, out_dir=str(dst))
+                            config=cur, code_version=now, stage=r.stage, out_dir=str(dst))
             ad.adopted += 1
         ad.ok = True
         ad.reason = (f"{len(picks)} run(s) reproduced bit for bit "
