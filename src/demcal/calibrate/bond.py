@@ -12,7 +12,7 @@ from __future__ import annotations
 import itertools
 from pathlib import Path
 
-from demcal.config.campaign import CampaignConfig, repose_for
+from demcal.config.campaign import CampaignConfig, factor_centres, repose_for
 from demcal.dem.bond import COLUMN_BOND_NUMBER
 
 #: The repose-config keys the Bond number depends on.
@@ -25,8 +25,7 @@ def bond_number_range(cfg: CampaignConfig, here: Path) -> dict[str, tuple[float,
     (repose scene only)."""
     from demcal.scenes.repose import bond_number
 
-    centre = {f.key: f.center if f.center is not None else 0.5 * (f.low + f.high)
-              for f in cfg.factors}
+    centre = factor_centres(cfg.factors)
     moving = [f for f in cfg.factors if f.key in BOND_KEYS]
     seen: dict[str, list[float]] = {"particle_particle": [], "particle_wall": []}
     for corner in itertools.product(*[(f.low, f.high) for f in moving]):

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from demcal.config.campaign import PROFILE_RESPONSE, CampaignConfig
+from demcal.config.campaign import PROFILE_RESPONSE, CampaignConfig, factor_centres
 from demcal.errors import InputError
 
 #: Responses the campaign derives from a run's outputs (any scene that writes them).
@@ -179,7 +179,7 @@ def check_campaign_scenes(cfg: CampaignConfig, here: Path) -> None:
                 raise InputError(f"factor {f.name}: key {f.key!r} is not a physical parameter of the "
                                  f"{name} scene (factors may set: {_key_hint(allowed)})")
         scene.check(settings, here, cfg.factors)
-        mids = {f.key: f.center if f.center is not None else 0.5 * (f.low + f.high) for f in cfg.factors}
+        mids = factor_centres(cfg.factors)
         for t in cfg.all_targets:
             if target_scene(cfg, t) == name and t.set:
                 scene.run_config(settings, here, mids, 0, t.set)
@@ -193,7 +193,7 @@ def rolling_model_lines(cfg: CampaignConfig, here: Path) -> list[str]:
     simulators) are left out."""
     from demcal.scenes.base import get_scene
 
-    mids = {f.key: f.center if f.center is not None else 0.5 * (f.low + f.high) for f in cfg.factors}
+    mids = factor_centres(cfg.factors)
     models: dict[str, str] = {}
     for name in used_scenes(cfg):
         try:

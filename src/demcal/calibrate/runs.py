@@ -310,11 +310,6 @@ def factor_objects(cfg):
             for f in cfg.factors]
 
 
-def centre(f) -> float:
-    """A factor's centre: its ``center``, else the middle of its range."""
-    return f.center if f.center is not None else 0.5 * (f.low + f.high)
-
-
 @dataclass
 class BatchBook:
     """Run counts summed over a strategy's batches (``calibration.json`` → ``bookkeeping``)."""

@@ -329,8 +329,15 @@ def load_campaign(path: str | Path) -> tuple[CampaignConfig, Path]:
     return cfg, p.resolve().parent
 
 
-def _centre(f: FactorEntry) -> float:
+def factor_centre(f: FactorEntry) -> float:
+    """A factor's centre: its ``center``, else the middle of its range."""
     return f.center if f.center is not None else 0.5 * (f.low + f.high)
+
+
+def factor_centres(factors) -> dict[str, float]:
+    """Every factor's config key → its centre (:func:`factor_centre`): the box's centre
+    point, where a campaign checks and describes its runs."""
+    return {f.key: factor_centre(f) for f in factors}
 
 
 def resolve_path(here: Path, name: str) -> Path:
@@ -399,7 +406,7 @@ def repose_parameter_keys() -> frozenset[str]:
 def check_repose_base(base: BaseRepose, here: Path, factors) -> ReposeConfig:
     """The base config with every factor at its centre; both ends of each range must give a
     valid repose config too (a negative friction, for one, is refused)."""
-    mids = {f.key: _centre(f) for f in factors}
+    mids = factor_centres(factors)
     rc = repose_for(base, here, mids, seed=0)
     for f in factors:
         for v in (f.low, f.high):

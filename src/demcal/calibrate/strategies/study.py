@@ -19,10 +19,10 @@ import numpy as np
 import pandas as pd
 
 from demcal.calibrate.context import RESPONSE, CampaignResult, Context
-from demcal.calibrate.runs import centre, refused_runs, run_table, target_column, usable
+from demcal.calibrate.runs import refused_runs, run_table, target_column, usable
 from demcal.calibrate.verdict.verification import (next_step_for, plan_line, pooled_noise, replicate_plan,
                                                    undecided_words, verify)
-from demcal.config.campaign import CampaignConfig
+from demcal.config.campaign import CampaignConfig, factor_centre
 from demcal.errors import InputError
 
 
@@ -170,7 +170,7 @@ def _reach_all(res: CampaignResult, sel: list) -> dict[str, tuple[float, float]]
 
 
 def _held(res: CampaignResult, names: list[str]) -> dict[str, float]:
-    return {f.name: centre(f) for f in res.factors if f.name not in names}
+    return {f.name: factor_centre(f) for f in res.factors if f.name not in names}
 
 
 def model_reach(model, factors, seed: int = 0) -> tuple[float, float]:
