@@ -3,8 +3,6 @@ by the three methods, its shape, and the run's counts and times."""
 
 from __future__ import annotations
 
-import warnings
-
 
 def fmt(x, spec: str, unit: str = "") -> str:
     """``x`` formatted, or "n/a" when it is None or NaN."""
@@ -51,12 +49,6 @@ def print_table(title: str, rows: list[tuple[str, str]], notes: list[str]) -> No
         console.print(f"[yellow]note:[/yellow] {note}")
 
 
-def _one_line_warning(message, category, filename, lineno, file=None, line=None) -> None:
-    import typer
-
-    typer.echo(f"warning: {message}", err=True)
-
-
 def run_test_verb(*, config, out, preset, sets, force: bool, json_out: bool, load, run, rows,
                   title: str) -> None:
     """The body every test's verb shares (``demcal repose``, ``demcal cylinder``): check
@@ -64,12 +56,11 @@ def run_test_verb(*, config, out, preset, sets, force: bool, json_out: bool, loa
     progress bar (SIGTERM ends it through its finally blocks), then print the result as
     JSON (``--json``) or as a table of ``rows(result)`` with its notes."""
     from demcal.cli._paths import out_dir
-    from demcal.cli._stream import sigterm_as_exit
+    from demcal.cli._stream import sigterm_as_exit, warnings_as_lines
     from demcal.scenes.instrument.record import result_summary
 
     out_dir(out, "--out")
-    with warnings.catch_warnings():
-        warnings.showwarning = _one_line_warning   # a preset the file shadows: one line
+    with warnings_as_lines():   # a preset the file shadows: one line
         cfg = load(config, preset=preset, sets=sets, force=force)
     with sigterm_as_exit():
         res = run(cfg, out, progress=not json_out)

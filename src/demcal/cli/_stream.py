@@ -8,6 +8,9 @@
 - :func:`sigterm_as_exit`: while a verb that writes big outputs runs, SIGTERM raises
   ``SystemExit(143)`` in the main thread, so that ``finally`` blocks remove temporary
   files as they do for Ctrl-C (the default action would end the process at once).
+- :func:`warnings_as_lines`: within the block, a Python warning (the engine's advice, a
+  preset the config file shadows) is one ``warning: ...`` line on stderr, not a file and
+  line number with the source.
 """
 
 from __future__ import annotations
@@ -63,6 +66,22 @@ def install_ascii_fallback() -> None:
             reconfigure(errors=HANDLER)
         except (ValueError, OSError):   # pragma: no cover - a stream that cannot change
             pass
+
+
+def _one_line_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    import typer
+
+    typer.echo(f"warning: {message}", err=True)
+
+
+@contextlib.contextmanager
+def warnings_as_lines() -> Iterator[None]:
+    """Within the block, each warning shown is one ``warning: MESSAGE`` line on stderr."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.showwarning = _one_line_warning
+        yield
 
 
 @contextlib.contextmanager

@@ -10,7 +10,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import sys
-import warnings
 from pathlib import Path
 
 import typer
@@ -124,10 +123,6 @@ def blown_up(sim, exc: SimulationError, out: Path, scene_path: Path) -> Simulati
     return SimulationError(f"{reason}{who}")
 
 
-def _one_line_warning(message, category, filename, lineno, file=None, line=None) -> None:
-    typer.echo(f"warning: {message}", err=True)
-
-
 def register(app: typer.Typer) -> None:
     """Add ``demcal simulate`` to the root app."""
 
@@ -144,12 +139,11 @@ def register(app: typer.Typer) -> None:
         ),
     ) -> None:
         """Run a DEM scene: trajectory.npz, a VTU series (vtk/) and result.json in OUT."""
-        from demcal.cli._stream import sigterm_as_exit
+        from demcal.cli._stream import sigterm_as_exit, warnings_as_lines
 
-        with warnings.catch_warnings(), sigterm_as_exit():
-            # The engine's advice (e.g. too few steps per contact) as one line, not a trace;
-            # SIGTERM ends the run through its finally blocks (no temporary files left).
-            warnings.showwarning = _one_line_warning
+        # The engine's advice (e.g. too few steps per contact) as one line, not a trace;
+        # SIGTERM ends the run through its finally blocks (no temporary files left).
+        with warnings_as_lines(), sigterm_as_exit():
             try:
                 result = run_scene(scene, out, progress=progress and not as_json, force=force)
             except SimulationError as exc:
