@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 from demcal.config.repose import ReposeConfig
 from demcal.dem.io import write_result_json
-from demcal.scenes.instrument.figure import measure_and_draw, plot_heap_side  # noqa: F401
+from demcal.scenes.instrument.figure import measure_and_draw, measure_selected, plot_heap_side  # noqa: F401
 from demcal.scenes.instrument.record import (  # noqa: F401  (result_summary, bond_number: re-exported)
     InstrumentResult, bond_number, fit_figures, heap_record, result_summary, run_record, start_run)
 
@@ -73,12 +73,11 @@ def probe_records(cfg: ReposeConfig, pour: Pour, final_profile: dict | None) -> 
     (:func:`demcal.aor.profile_compare.profile_rms_mm`, both centred on their crests)."""
     from demcal.aor.profile_compare import profile_rms_mm
 
-    ms, out = cfg.measurement, []
+    out = []
     for snap in pour.settle_probes:
         on_disc, _ = heap_selection(cfg, snap.position, snap.radius)
-        m = measure_heap(snap.position[on_disc], snap.radius[on_disc], pixel_mm=ms.pixel_mm,
-                         azimuths_deg=ms.azimuths_deg, per_flank=ms.per_flank,
-                         disc_diameter=cfg.disc.diameter, density=cfg.material.density)
+        m = measure_selected(cfg, snap.position, snap.radius, on_disc,
+                             base_diameter=cfg.disc.diameter, density=cfg.material.density)
         fig, prof = fit_figures(m), heap_result_keys(m)["profile"]
         try:
             rms = (profile_rms_mm(prof, final_profile)

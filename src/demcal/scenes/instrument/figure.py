@@ -90,18 +90,25 @@ def plot_heap_side(centres: np.ndarray, radii: np.ndarray, measurement: HeapMeas
     plt.close(fig)
 
 
-def measure_and_draw(cfg, centres: np.ndarray, radii: np.ndarray, heap: np.ndarray, out, *,
-                     base_diameter: float, label: str, mask_name: str, time_s: float,
-                     density: float | None = None) -> tuple[HeapMeasurement, dict[str, str]]:
-    """Measure the heap (the spheres of the mask ``heap``) by ``cfg.measurement``, save
-    ``final_state.npz`` (every sphere's centre and radius, m, the mask under ``mask_name``,
-    the time) and draw ``heap_side.png``; the measurement and the files written."""
+def measure_selected(cfg, centres: np.ndarray, radii: np.ndarray, heap: np.ndarray, *,
+                     base_diameter: float, density: float | None = None) -> HeapMeasurement:
+    """The heap (the spheres of the mask ``heap``) measured by ``cfg.measurement``."""
     from demcal.scenes.repose_measure import measure_heap
 
     ms = cfg.measurement
-    m = measure_heap(centres[heap], radii[heap], pixel_mm=ms.pixel_mm,
-                     azimuths_deg=ms.azimuths_deg, per_flank=ms.per_flank,
-                     disc_diameter=base_diameter, density=density)
+    return measure_heap(centres[heap], radii[heap], pixel_mm=ms.pixel_mm,
+                        azimuths_deg=ms.azimuths_deg, per_flank=ms.per_flank,
+                        disc_diameter=base_diameter, density=density)
+
+
+def measure_and_draw(cfg, centres: np.ndarray, radii: np.ndarray, heap: np.ndarray, out, *,
+                     base_diameter: float, label: str, mask_name: str, time_s: float,
+                     density: float | None = None) -> tuple[HeapMeasurement, dict[str, str]]:
+    """Measure the heap (the spheres of the mask ``heap``) by ``cfg.measurement``
+    (:func:`measure_selected`), save ``final_state.npz`` (every sphere's centre and radius,
+    m, the mask under ``mask_name``, the time) and draw ``heap_side.png``; the measurement
+    and the files written."""
+    m = measure_selected(cfg, centres, radii, heap, base_diameter=base_diameter, density=density)
     np.savez_compressed(out / "final_state.npz", position=centres, radius=radii,
                         **{mask_name: heap}, time=time_s)
     plot_heap_side(centres[heap], radii[heap], m, out / "heap_side.png",
