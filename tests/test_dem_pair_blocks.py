@@ -65,7 +65,8 @@ def _pair_sums(sim, block, spill):
     out = np.zeros((0, sim._pout.shape[1]))
     sim._kernels.pair_forces(sim._x, sim._v, sim._w, sim._radius, sim._mass, sim._mat,
                              sim._table, sim._start, sim._pi, sim._pj, block, COLOURS,
-                             spill, sim._pre, sim._hist.copy(), acc, out, sim._models, 0.0)
+                             spill, sim._pre, sim._hist.copy(), acc, out, sim._models, 0.0,
+                             sim._asleep, sim._wake, False, 0.0)
     return acc
 
 

@@ -82,7 +82,13 @@ class RunSettings(StrictModel):
     ``t_end`` bounds the run's simulated time. ``skin_fraction`` is the neighbour-list skin
     in units of the smallest radius (docs/engine.md, "Speed"); ``output_every`` writes the
     trajectory; ``rolling_model`` is ``"A"`` (EDEM standard) or ``"C"`` (EPSD). A test
-    sets its own defaults and adds its own phases."""
+    sets its own defaults and adds its own phases.
+
+    ``sleep = true`` lets spheres at rest sleep (:mod:`demcal.dem.sleep`): a sphere whose
+    speed and spin speed R|ω| have stayed below ``sleep_speed`` (m/s) for
+    ``sleep_hold_time`` (s) is no longer integrated until an awake sphere touching it
+    moves faster than ``wake_speed`` (m/s), a contact of it ends or a moving wall comes
+    near. Why these defaults: :class:`~demcal.dem.sleep.SleepRule`."""
 
     dt_rayleigh_fraction: float = Field(default=0.1, gt=0, le=1)
     skin_fraction: float = Field(default=0.25, gt=0, le=2)
@@ -92,6 +98,20 @@ class RunSettings(StrictModel):
     check_every: float = Field(default=0.01, gt=0)
     output_every: float | None = Field(default=None, gt=0)
     rolling_model: Literal["A", "C"] = "A"
+    #: sleeping spheres (demcal.dem.sleep; docs/engine.md, "Sleeping spheres"): off by
+    #: default, because it has not been shown heap-for-heap equivalent at the paper scale
+    sleep: bool = False
+    sleep_speed: float = Field(default=1e-3, gt=0)
+    sleep_hold_time: float = Field(default=0.02, gt=0)
+    wake_speed: float = Field(default=2e-3, gt=0)
+
+    @model_validator(mode="after")
+    def _wake_above_sleep(self):
+        if self.wake_speed < self.sleep_speed:
+            raise ValueError(f"run.wake_speed ({self.wake_speed} m/s) must not be below "
+                             f"run.sleep_speed ({self.sleep_speed} m/s): a quiet neighbour "
+                             f"would wake a sleeper")
+        return self
 
     # fill_time_max: a test's phase limit (the cylinder's fill), checked as a run length
     @field_validator("t_end", "fill_time_max", check_fields=False)

@@ -9,7 +9,7 @@ from demcal.dem._kernel_cache import invalidate_stale_cache as _invalidate_stale
 
 _invalidate_stale_cache()
 
-_LAZY = ("ParticleSet", "RunResult", "Simulation")
+_LAZY = ("ParticleSet", "RunResult", "Simulation", "SleepRule")
 
 
 def __getattr__(name: str):

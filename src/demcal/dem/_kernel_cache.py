@@ -16,7 +16,7 @@ from pathlib import Path
 _HERE = Path(__file__).resolve().parent
 #: Sources whose code ends up inside cached kernels of this package.
 _SOURCES = ("contact.py", "forces.py", "integrate.py", "neighbors.py", "pair_blocks.py", "walls.py",
-            "slots.py")
+            "slots.py", "sleep.py")
 _STAMP = "demcal_kernels.sha256"
 
 

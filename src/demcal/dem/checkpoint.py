@@ -21,6 +21,7 @@ from demcal.dem import slots
 from demcal.dem.forces import PAIR_CONSTANTS
 from demcal.dem.materials import InteractionPair, Material
 from demcal.dem.placement import OVERLAP_TOLERANCE
+from demcal.dem.sleep import SleepRule
 from demcal.dem.motion import WallMotions, motion_from_dict
 from demcal.dem.walls import WallArrays
 from demcal.errors import InputError
@@ -40,6 +41,7 @@ class Checkpoints:
             "x": self._x, "v": self._v, "w": self._w, "acc": self._acc, "alpha": self._alpha,
             "radius": self._radius, "mass": self._mass, "inertia": self._inertia,
             "mat": self._mat, "fixed": self._fixed, "active": self._active, "ids": self._ids,
+            "asleep": self._asleep, "quiet": self._quiet,
             "x_ref": self._x_ref, "start": self._start, "pi": self._pi, "pj": self._pj,
             "hist": self._hist, "wstart": self._wstart, "welem": self._welem,
             "whist": self._whist, "table": self._table, "gravity": self.gravity,
@@ -71,6 +73,8 @@ class Checkpoints:
                                   else "inf"),
             "n_rebuilds": self.n_rebuilds, "rayleigh_time_step": self.rayleigh_time_step,
             "contact_time_note": self.contact_time_note,
+            "sleep": None if self.sleep is None else asdict(self.sleep),
+            "sleep_counts": dict(self.sleep_counts),
         }
         dem_io.save_checkpoint(path, arrays, meta)
         self.last_checkpoint = Path(path)
@@ -103,12 +107,17 @@ class Checkpoints:
         state = {k: np.ascontiguousarray(arrays[k]) for k in
                  ("x", "v", "w", "acc", "alpha", "radius", "mass", "inertia", "mat",
                   "fixed", "active", "ids")}
+        for k in ("asleep", "quiet"):           # absent from checkpoints before sleeping
+            if k in arrays:
+                state[k] = np.ascontiguousarray(arrays[k])
         self.rayleigh_time_step = float(meta["rayleigh_time_step"])
         self.contact_time_note = meta.get("contact_time_note")
         self._init_common(state, arrays["table"], wa, dt=meta["dt"], skin=meta["skin"],
                           domain_lo=arrays["domain_lo"], domain_hi=arrays["domain_hi"],
                           speed_limit=meta["speed_limit"], cell_order=bool(meta["cell_order"]),
-                          motions=motions)
+                          motions=motions,
+                          sleep=SleepRule(**meta["sleep"]) if meta.get("sleep") else None)
+        self.sleep_counts.update(meta.get("sleep_counts", {}))
         pend = meta.get("pending")
         self._pending = None if pend is None else (pend[0], pend[1], int(pend[2]), int(pend[3]))
         self.step_count = int(meta["step_count"])

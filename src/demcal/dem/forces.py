@@ -41,6 +41,7 @@ from demcal.dem.submodels.dispatch import (
     damping_coefficients, friction_limit, normal_force, normal_prepare, normal_reach,
     rolling_needs_inertia, rolling_torque, tangential_force,
 )
+from demcal.dem.sleep import _moving, _wall_moving
 from demcal.dem.walls import TRIANGLE, wall_distance
 
 #: Floating-point freedoms granted to the pair loop (a few per cent faster): reassociation,
@@ -161,7 +162,7 @@ def _record(out, k, touch, fx, fy, fz, cx, cy, cz, ta, mx, my, mz):
 
 @numba.njit(cache=True, parallel=True, error_model="numpy", fastmath=FASTMATH)
 def pair_forces(x, v, w, radius, mass, mat, table, start, pi, pj, block, colours, spill, pre,
-                hist, acc, out, models, dt):
+                hist, acc, out, models, dt, asleep, wake, sleep_on, wake_speed):
     """Evaluate every candidate pair once and add its results to both particles' ``acc``.
 
     ``acc`` (N, :data:`ACC_COLUMNS`: force, torque, type-A magnitude; zero on entry, the
@@ -170,6 +171,10 @@ def pair_forces(x, v, w, radius, mass, mat, table, start, pi, pj, block, colours
     no two iterations write to the same place and each particle's sum has a fixed order.
     With ``out`` of one row per pair (else 0 rows) each pair's results are also recorded
     there (diagnostics).
+
+    With ``sleep_on`` (:mod:`demcal.dem.sleep`) a pair of two sleepers (``asleep``) is
+    skipped, its history frozen, and a sleeper is flagged in ``wake`` when the awake sphere
+    it touches moves faster than ``wake_speed`` (m/s) or when their contact ends.
     """
     n = x.shape[0]
     record = out.shape[0] > 0
@@ -181,18 +186,27 @@ def pair_forces(x, v, w, radius, mass, mat, table, start, pi, pj, block, colours
             for k in range(start[b * block], start[min(b * block + block, n)]):
                 if pj[k] < lim:                 # else a spill pair: added after the colours
                     _add_pair(k, x, v, w, radius, mass, mat, table, pi, pj, pre, hist, acc,
-                              out, record, models, dt)
+                              out, record, models, dt, asleep, wake, sleep_on, wake_speed)
     for s in range(spill.shape[0]):
         _add_pair(spill[s], x, v, w, radius, mass, mat, table, pi, pj, pre, hist, acc, out,
-                  record, models, dt)
+                  record, models, dt, asleep, wake, sleep_on, wake_speed)
 
 
 @numba.njit(cache=True, inline="always")
 def _add_pair(k, x, v, w, radius, mass, mat, table, pi, pj, pre, hist, acc, out, record,
-              models, dt):
+              models, dt, asleep, wake, sleep_on, wake_speed):
     """Pair ``k``'s force and torques added to its two particles' sums (and its row)."""
     i = pi[k]
     j = pj[k]
+    sleeper = -1
+    had_contact = False
+    if sleep_on:
+        if asleep[i] and asleep[j]:
+            return                      # two sleepers: not computed, history frozen
+        if asleep[i] or asleep[j]:
+            sleeper = i if asleep[i] else j
+            for h in range(hist.shape[1]):
+                had_contact = had_contact or hist[k, h] != 0.0
     touch, px, py, pz, cx, cy, cz, pa, mx, my, mz = _pair_force(
         k, i, j, x, v, w, radius, mass, mat, table, pre, hist, models, dt)
     if touch:
@@ -212,6 +226,13 @@ def _add_pair(k, x, v, w, radius, mass, mat, table, pi, pj, pre, hist, acc, out,
         acc[j, 4] += rj * cy - my
         acc[j, 5] += rj * cz - mz
         acc[j, 6] += pa
+    if sleeper >= 0:
+        if touch:
+            a = j if sleeper == i else i
+            if _moving(v, w, radius, a, wake_speed):
+                wake[sleeper] = 1
+        elif had_contact:
+            wake[sleeper] = 1           # the contact ended: its support or its load went
     if record:
         _record(out, k, touch, px, py, pz, cx, cy, cz, pa, mx, my, mz)
 
@@ -329,7 +350,7 @@ def _particle_sums(acc_pair, i):
 @numba.njit(cache=True, parallel=True, error_model="numpy")
 def wall_forces(x, v, w, radius, mass, inertia, mat, active, table, acc_pair, w_owner,
                 w_start, w_elem, w_hist, w_kind, w_params, w_mat, w_wall, w_pre, w_motion,
-                models, dt):
+                models, dt, asleep, wake, sleep_on, wake_reach):
     """Add every wall contact to its particle's sums ``acc_pair`` (as :func:`pair_forces`).
 
     ``w_motion`` (E, 9) holds each element's velocity, angular velocity and a point of its
@@ -343,12 +364,25 @@ def wall_forces(x, v, w, radius, mass, inertia, mat, active, table, acc_pair, w_
     loop over every particle made that loop half as slow again for all of them (1.56
     against 1.04 ms per step on the 50k packing), though only one sphere in eight there
     has a wall candidate.
+
+    With ``sleep_on`` a sleeper's wall contacts are not computed (histories frozen); it is
+    flagged in ``wake`` when a moving element comes within ``wake_reach`` (m, the neighbour
+    skin) of its contact range: a wall that moves away breaks a contact within one step.
     """
     for s in prange(w_owner.shape[0]):
         i = w_owner[s]
         if not active[i]:
             continue
         ri = radius[i]
+        if sleep_on and asleep[i]:
+            for q in range(w_start[i], w_start[i + 1]):
+                e = w_elem[q]
+                if _wall_moving(w_motion, e):
+                    dist, _, _, _ = wall_distance(w_kind[e], w_params[e], x[i, 0], x[i, 1],
+                                                  x[i, 2])
+                    if ri - dist >= -(w_pre[q, 1] + wake_reach):
+                        wake[i] = 1
+            continue
         fx, fy, fz, tx, ty, tz, ta = _particle_sums(acc_pair, i)
         mi = mat[i]
         for q in range(w_start[i], w_start[i + 1]):
@@ -406,7 +440,7 @@ def wall_forces(x, v, w, radius, mass, inertia, mat, active, table, acc_pair, w_
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")
 def gather(x, v, w, acc, alpha, radius, mass, inertia, fixed, active, gravity, acc_pair,
-           dt, kick, drift_next, x_ref, lo, hi):
+           dt, kick, drift_next, x_ref, lo, hi, asleep, quiet, wake, sleep_on, sleep_speed):
     """Per particle: its contacts' sums (pairs and walls), gravity and type-A rolling; kick.
 
     Writes the new accelerations ``acc``, ``alpha`` and then adds ``kick`` × them to ``v``
@@ -414,17 +448,32 @@ def gather(x, v, w, acc, alpha, radius, mass, inertia, fixed, active, gravity, a
     force evaluation of a run). Fixed particles get zero acceleration. With
     ``drift_next`` it goes on with the next step's first half kick and drift (one
     parallel loop fewer per step, when nobody looks at the state in between) and returns
-    what :func:`~demcal.dem.integrate.drift` returns; otherwise zeros.
+    what :func:`~demcal.dem.integrate.drift` returns; otherwise zeros. Then, always: the
+    number of sleepers flagged to wake, of sleepers, and of active particles.
+
+    With ``sleep_on`` (:mod:`demcal.dem.sleep`) a sleeper stays as still as a fixed
+    particle (a flagged one too: it moves from the next step on, with all its contacts),
+    and each awake free sphere's ``quiet`` count goes up by one while ``|v|`` and ``R|ω|``
+    are below ``sleep_speed`` (m/s) after the kick, else back to zero.
     """
     half = 0.5 * dt
     max_d2 = 0.0
     max_v2 = 0.0
     n_bad = 0
     n_out = 0
+    n_wake = 0
+    n_asleep = 0
+    n_active = 0
     for i in prange(x.shape[0]):
         if not active[i]:
             continue
-        if fixed[i]:
+        n_active += 1
+        still = fixed[i]
+        if sleep_on and asleep[i]:
+            still = True
+            n_asleep += 1
+            n_wake += wake[i]
+        if still:
             for h in range(3):
                 acc[i, h] = 0.0
                 alpha[i, h] = 0.0
@@ -433,7 +482,7 @@ def gather(x, v, w, acc, alpha, radius, mass, inertia, fixed, active, gravity, a
         fx, fy, fz, tx, ty, tz, ta = _particle_sums(acc_pair, i)
         for h in range(ACC_COLUMNS):
             acc_pair[i, h] = 0.0
-        if not fixed[i]:
+        if not still:
             inv_i = 1.0 / inertia[i]
             if ta > 0.0:
                 # type A: -μ_r F_rep R_i ω̂ summed over the contacts, along the spin ω* that
@@ -468,6 +517,11 @@ def gather(x, v, w, acc, alpha, radius, mass, inertia, fixed, active, gravity, a
             for h in range(3):
                 v[i, h] += kick * acc[i, h]
                 w[i, h] += kick * alpha[i, h]
+            if sleep_on:
+                if _moving(v, w, radius, i, sleep_speed):
+                    quiet[i] = 0
+                else:
+                    quiet[i] += 1
             if drift_next:
                 # the next step's first half kick and drift, fused (the same inlined
                 # function as integrate.drift: the results are bit-identical)
@@ -481,7 +535,7 @@ def gather(x, v, w, acc, alpha, radius, mass, inertia, fixed, active, gravity, a
             max_d2 = max(max_d2, d2)
             if out:
                 n_out += 1
-    return max_d2, max_v2, n_bad, n_out
+    return max_d2, max_v2, n_bad, n_out, n_wake, n_asleep, n_active
 
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")

@@ -135,6 +135,8 @@ class Insertion:
         self._mat[slots] = mat[ok]
         self._fixed[slots] = False
         self._active[slots] = True
+        self._asleep[slots] = 0
+        self._quiet[slots] = 0
         out[ok] = np.arange(self._n_ids, self._n_ids + m)
         self._n_ids += m
         if float(rad[ok].max()) > r_max_old:

@@ -34,6 +34,7 @@ from demcal.dem.materials import (
     effective_youngs_modulus,
 )
 from demcal.dem.placement import OVERLAP_TOLERANCE, placement_problems
+from demcal.dem.sleep import SleepRule
 from demcal.dem.state import (
     PARALLEL_MIN_PARTICLES, PHASES, ParticleSet, SimulationState, _vec_array,
 )
@@ -42,7 +43,7 @@ from demcal.dem.motion import WallMotions
 from demcal.dem.walls import MovingWall, pack_walls
 from demcal.errors import InputError
 
-__all__ = ["ParticleSet", "RunResult", "Simulation"]
+__all__ = ["ParticleSet", "RunResult", "Simulation", "SleepRule"]
 #: Re-exported from the parts (their names were this module's before the split).
 _REEXPORTED = (CHECKPOINT_VERSION, GROWTH, SORT_EVERY, PARALLEL_MIN_PARTICLES, PHASES)
 
@@ -97,6 +98,10 @@ class Simulation(SimulationState, Stepping, Insertion, Checkpoints):
         or of the radius (sphere–wall); default 0.05. A particle outside the domain box or
         behind a plane wall is an error too (:mod:`demcal.dem.placement`); ``math.inf``
         switches off all but the domain check.
+    sleep : SleepRule, optional
+        Let spheres at rest sleep (not integrated, their contacts with other sleepers not
+        computed) until something disturbs them (:mod:`demcal.dem.sleep`); default None:
+        no sphere sleeps, and the run is bit for bit the run without the option.
 
     Spheres can be added during a run with :meth:`insert`; they get the ids that follow.
     """
@@ -110,7 +115,8 @@ class Simulation(SimulationState, Stepping, Insertion, Checkpoints):
                  speed_limit: float | None = None, cell_order: bool | None = None,
                  contact: "slots.ContactModel | str | None" = None,
                  registry: "slots.Registry | None" = None,
-                 overlap_tolerance: float = OVERLAP_TOLERANCE):
+                 overlap_tolerance: float = OVERLAP_TOLERANCE,
+                 sleep: SleepRule | None = None):
         self.materials = list(materials)
         self.interactions = list(interactions)
         names = [m.name for m in self.materials]
@@ -213,6 +219,8 @@ class Simulation(SimulationState, Stepping, Insertion, Checkpoints):
         if not overlap_tolerance >= 0:        # inf switches the start check off
             raise InputError(f"overlap_tolerance must be >= 0, got {overlap_tolerance}")
         self.overlap_tolerance = float(overlap_tolerance)
+        if sleep is not None and not isinstance(sleep, SleepRule):
+            raise InputError(f"sleep must be a SleepRule or None, got {sleep!r}")
         bad = placement_problems(pos, rad, np.arange(n), wa, domain_lo, domain_hi,
                                  tolerance=self.overlap_tolerance)
         if bad:
@@ -237,7 +245,7 @@ class Simulation(SimulationState, Stepping, Insertion, Checkpoints):
             cell_order = n >= PARALLEL_MIN_PARTICLES
         self._init_common(state, table, wa, dt=dt, skin=float(skin), domain_lo=domain_lo,
                           domain_hi=domain_hi, speed_limit=speed_limit,
-                          cell_order=bool(cell_order), motions=motions)
+                          cell_order=bool(cell_order), motions=motions, sleep=sleep)
         self._check_contact_time(max_impact_speed)
         with self._threads(None):
             self._rebuild()

@@ -16,7 +16,7 @@ Also here: :class:`ParticleSet`, the spheres a simulation starts with.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
@@ -31,7 +31,7 @@ from demcal.errors import InputError
 
 #: Per-particle state arrays (permuted together when the particles are re-sorted).
 _PARTICLE_ARRAYS = ("_x", "_v", "_w", "_acc", "_alpha", "_radius", "_mass", "_inertia",
-                    "_mat", "_fixed", "_active", "_ids")
+                    "_mat", "_fixed", "_active", "_ids", "_asleep", "_quiet", "_wake")
 #: Below this many particles the kernels run on one thread (parallel start-up costs more).
 PARALLEL_MIN_PARTICLES = 4000
 #: The phases of a step whose wall time :attr:`Simulation.timings` accumulates: the pair
@@ -75,7 +75,7 @@ class SimulationState:
     """The state arrays of a :class:`~demcal.dem.simulation.Simulation` (a part of it)."""
 
     def _init_common(self, state, table, wa: WallArrays, *, dt, skin, domain_lo, domain_hi,
-                     speed_limit, cell_order, motions=None):
+                     speed_limit, cell_order, motions=None, sleep=None):
         self._x = state["x"]
         self._v = state["v"]
         self._w = state["w"]
@@ -90,6 +90,17 @@ class SimulationState:
         n = self._x.shape[0]
         self._acc = state.get("acc", np.zeros((n, 3)))
         self._alpha = state.get("alpha", np.zeros((n, 3)))
+        # sleeping spheres (demcal.dem.sleep): who sleeps, each sphere's quiet steps, and
+        # the force loops' wake flags (zero between steps)
+        self._asleep = state.get("asleep", np.zeros(n, np.uint8))
+        self._quiet = state.get("quiet", np.zeros(n, np.int64))
+        self._wake = np.zeros(n, np.uint8)
+        #: The sleeping rule (:class:`~demcal.dem.sleep.SleepRule`), None: no sphere sleeps.
+        self.sleep = sleep
+        #: Counts since the start (particle-steps of active spheres, of sleepers; spheres
+        #: put to sleep, woken): what sleeping saved (:attr:`sleep_summary`).
+        self.sleep_counts = dict.fromkeys(
+            ("particle_steps", "asleep_particle_steps", "fell_asleep", "woke"), 0)
         self._table = table
         self._wa = wa
         #: the kinematic walls (:class:`~demcal.dem.motion.WallMotions`), None when all are static
@@ -248,6 +259,32 @@ class SimulationState:
     def n_pairs(self) -> int:
         """Number of candidate particle pairs in the neighbour list."""
         return len(self._pi)
+
+    @property
+    def n_asleep(self) -> int:
+        """Number of spheres asleep now (:mod:`demcal.dem.sleep`)."""
+        return int(np.count_nonzero(self._asleep[self._active]))
+
+    @property
+    def asleep(self) -> np.ndarray:
+        """(n_particles,) bool: which of the particles still in the domain are asleep."""
+        return self._original(self._asleep).astype(bool)[self.active]
+
+    def sleep_summary(self) -> dict:
+        """What sleeping did so far: the rule (None when off), the particle-steps of active
+        spheres and the fraction of them spent asleep (not integrated), the spheres put to
+        sleep and woken (counts, summed over the run)."""
+        c = self.sleep_counts
+        total = c["particle_steps"]
+        return {
+            "sleep": None if self.sleep is None else asdict(self.sleep),
+            "particle_steps": total,
+            "asleep_particle_steps": c["asleep_particle_steps"],
+            "particle_steps_saved_fraction": (c["asleep_particle_steps"] / total
+                                              if total else 0.0),
+            "fell_asleep": c["fell_asleep"],
+            "woke": c["woke"],
+        }
 
     def kinetic_energy(self) -> float:
         """Translational + rotational kinetic energy of the active particles, J."""

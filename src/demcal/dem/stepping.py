@@ -33,6 +33,7 @@ from demcal.dem.forces import WALL_CONSTANTS
 from demcal.dem.integrate import drift
 from demcal.dem.neighbors import build_pairs, build_wall_pairs, grid_for
 from demcal.dem.pair_blocks import COLOURS
+from demcal.dem.sleep import fall_asleep, wake_up
 from demcal.dem.state import _PARTICLE_ARRAYS, PARALLEL_MIN_PARTICLES, PHASES
 from demcal.errors import InputError, SimulationError
 
@@ -146,26 +147,55 @@ class Stepping:
         dt_hist = 0.0 if first else self.dt
         kick = 0.0 if first else 0.5 * self.dt
         k = self._kernels
+        rule = self.sleep
+        sleep_on = rule is not None
+        wake_speed = rule.wake_speed if sleep_on else 0.0
         t0 = _time.perf_counter()
         k.pair_forces(self._x, self._v, self._w, self._radius, self._mass, self._mat,
                       self._table, self._start, self._pi, self._pj, self._block, COLOURS,
                       self._spill, self._pre, self._hist, self._pacc, self._pout,
-                      self._models, dt_hist)
+                      self._models, dt_hist, self._asleep, self._wake, sleep_on, wake_speed)
         t1 = _time.perf_counter()
         wa = self._wa
         if len(self._wowner):
             k.wall_forces(self._x, self._v, self._w, self._radius, self._mass, self._inertia,
                           self._mat, self._active, self._table, self._pacc, self._wowner,
                           self._wstart, self._welem, self._whist, wa.kind, wa.params,
-                          wa.material, wa.wall, self._wpre, wa.motion, self._models, dt_hist)
-        stats = k.gather(
+                          wa.material, wa.wall, self._wpre, wa.motion, self._models, dt_hist,
+                          self._asleep, self._wake, sleep_on, self.skin)
+        *stats, n_wake, n_asleep, n_active = k.gather(
             self._x, self._v, self._w, self._acc, self._alpha, self._radius, self._mass,
             self._inertia, self._fixed, self._active, self.gravity, self._pacc, dt_hist, kick,
-            drift_next, self._x_ref, self._domain_lo, self._domain_hi)
+            drift_next, self._x_ref, self._domain_lo, self._domain_hi, self._asleep,
+            self._quiet, self._wake, sleep_on, rule.speed if sleep_on else 0.0)
         t2 = _time.perf_counter()
         self.timings["pair_forces"] += t1 - t0
         self.timings["gather"] += t2 - t1
-        return stats
+        c = self.sleep_counts
+        if not first:
+            c["particle_steps"] += n_active
+            c["asleep_particle_steps"] += n_asleep
+        if n_wake:
+            c["woke"] += wake_up(self._x, self._radius, self._asleep, self._quiet, self._wake,
+                                 self._pi, self._pj, self._pre)
+            self.timings["gather"] += _time.perf_counter() - t2
+        return tuple(stats)
+
+    def _sleep_check_due(self, step: int) -> bool:
+        """Is the falling-asleep check made after step number ``step`` (0 when off)?"""
+        return self.sleep is not None and step % self.sleep.steps(self.dt)[1] == 0
+
+    def _fall_asleep(self) -> None:
+        """Put the spheres to sleep that the rule allows (:func:`demcal.dem.sleep.fall_asleep`)."""
+        t0 = _time.perf_counter()
+        wa = self._wa
+        self.sleep_counts["fell_asleep"] += fall_asleep(
+            self._x, self._v, self._w, self._acc, self._alpha, self._radius, self._active,
+            self._fixed, self._asleep, self._quiet, self.sleep.steps(self.dt)[0],
+            self.sleep.wake_speed, self._pi,
+            self._pj, self._pre, self._wstart, self._welem, wa.kind, wa.params, self._wpre,
+            wa.motion, np.empty(self._x.shape[0], np.int8))
+        self.timings["gather"] += _time.perf_counter() - t0
 
     def _blowup(self, what: str) -> SimulationError:
         m = self.materials[int(self._mat[0])]
@@ -215,6 +245,10 @@ class Stepping:
         stats = self._forces(drift_next=fuse_next)
         if fuse_next:
             self._pending = stats
+        elif self._sleep_check_due(self.step_count):
+            # only on a step not fused with the next (the run loop sees to it): a sphere
+            # put to sleep must not have drifted on already
+            self._fall_asleep()
 
     # ------------------------------------------------------------------ running
     def run(self, t_end: float, *, output_every: float | None = None, out_dir=None,
@@ -265,7 +299,8 @@ class Stepping:
                 observed = (self.step_count + 1 == n_end
                             or (writer is not None and k % out_steps == 0)
                             or (ckpt_steps is not None and k % ckpt_steps == 0)
-                            or (stop_when is not None and k % check_steps == 0))
+                            or (stop_when is not None and k % check_steps == 0)
+                            or self._sleep_check_due(self.step_count + 1))
                 self._step(fuse_next=not observed)
                 if writer is not None and (k % out_steps == 0 or self.step_count == n_end):
                     writer.append(self.time, *self._frame())

@@ -187,4 +187,4 @@ def simulate_lift(cfg: CylinderConfig, out_dir=None, progress: bool = False) -> 
                 settled_since=crit.settled_since if quiet else None,
                 engine_wall_time_s=loop.engine_wall, particle_steps=int(loop.particle_steps),
                 kinetic_energy_history=[list(h) for h in crit.history], warnings=warn,
-                engine_profile_s=dict(sim.timings))
+                engine_profile_s=dict(sim.timings), sleep=sim.sleep_summary())

@@ -160,6 +160,7 @@ def run_drum(config: DrumConfig, out_dir, progress: bool = False) -> DrumResult:
         "particle_steps": run.particle_steps,
         "engine_wall_time_s": run.engine_wall_time_s,
         "engine_profile_s": run.engine_profile_s,
+        "sleep": run.sleep,
         "seed": res.seed,
         "rolling_model": cfg.contact_model().rolling,
         "code_version": demcal.__version__,

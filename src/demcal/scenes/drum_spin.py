@@ -184,7 +184,8 @@ def simulate_drum(cfg: DrumConfig, out_dir=None, progress: bool = False) -> Drum
                    simulated_time_s=sim.time, stopped_because="t_end", settled_since=None,
                    engine_wall_time_s=loop.engine_wall, particle_steps=int(loop.particle_steps),
                    kinetic_energy_history=[], warnings=warn,
-                   engine_profile_s=dict(sim.timings), frames=frames, frame_times_s=times,
+                   engine_profile_s=dict(sim.timings), sleep=sim.sleep_summary(),
+                   frames=frames, frame_times_s=times,
                    circle=circle, px_per_m=k_px, velocity=sim.velocities,
                    angular_velocity=sim.angular_velocities, omega=d.omega,
                    window_start_s=w0 * dt, bed_rotation=rot)

@@ -213,4 +213,5 @@ def simulate_pour(cfg: ReposeConfig, out_dir=None, progress: bool = False) -> Po
                 engine_runs=1, kinetic_energy_history=[list(h) for h in crit.history],
                 warnings=warn, feed_stopped_s=None if feed_stop is None else feed_stop[0],
                 feed_stop_reason=None if feed_stop is None else feed_stop[1],
-                engine_profile_s=dict(sim.timings), settle_probes=probes.snapshots)
+                engine_profile_s=dict(sim.timings), sleep=sim.sleep_summary(),
+                settle_probes=probes.snapshots)

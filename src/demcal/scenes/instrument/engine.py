@@ -32,6 +32,7 @@ def build_engine(cfg, position, radius, walls: list, *, dt: float, domain: tuple
     from demcal.dem.simulation import ParticleSet, Simulation
 
     materials, interactions = cfg.engine_materials()
+    rc = cfg.run
     particles = ParticleSet(position=position, radius=radius, material=cfg.material.name,
                             velocity=velocity, angular_velocity=angular_velocity)
     lo, hi = domain
@@ -40,5 +41,17 @@ def build_engine(cfg, position, radius, walls: list, *, dt: float, domain: tuple
         sim = Simulation(materials, interactions, particles, walls, dt=dt,
                          contact=cfg.contact_model(), domain_min=lo, domain_max=hi,
                          max_impact_speed=max_impact_speed,
-                         skin=cfg.run.skin_fraction * cfg.particles.radius_min)
+                         skin=rc.skin_fraction * cfg.particles.radius_min,
+                         sleep=sleep_rule(rc))
     return sim, [str(w.message) for w in caught]
+
+
+def sleep_rule(rc):
+    """The engine's :class:`~demcal.dem.sleep.SleepRule` of the ``[run]`` table ``rc`` with
+    ``sleep = true``, else None (no sphere sleeps)."""
+    if not rc.sleep:
+        return None
+    from demcal.dem.sleep import SleepRule
+
+    return SleepRule(speed=rc.sleep_speed, hold_time=rc.sleep_hold_time,
+                     wake_speed=rc.wake_speed)

@@ -105,7 +105,7 @@ def heap_record(res: InstrumentResult, m) -> dict:
 def run_record(res: InstrumentResult, cfg, run) -> dict:
     """The ``result.json`` keys of the run itself: counts, stop, times, the engine's
     accounts (``run``: a pour or lift with ``particle_steps``, ``engine_wall_time_s``,
-    ``engine_profile_s``, ``kinetic_energy_history``), seed, rolling model, code version,
+    ``engine_profile_s``, ``sleep``, ``kinetic_energy_history``), seed, rolling model, code version,
     the whole config, files and notes."""
     import demcal
 
@@ -123,6 +123,7 @@ def run_record(res: InstrumentResult, cfg, run) -> dict:
         "particle_steps": run.particle_steps,
         "engine_wall_time_s": run.engine_wall_time_s,
         "engine_profile_s": run.engine_profile_s,
+        "sleep": run.sleep,
         "seed": res.seed,
         "rolling_model": cfg.contact_model().rolling,
         "code_version": demcal.__version__,

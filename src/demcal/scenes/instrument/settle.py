@@ -40,6 +40,9 @@ class RunOutcome:
     warnings: list
     #: the engine's wall time by phase (Simulation.timings, insertion included), s
     engine_profile_s: dict = field(default_factory=dict)
+    #: what sleeping did (Simulation.sleep_summary: the rule, or None when off, and the
+    #: fraction of particle-steps the sleepers saved)
+    sleep: dict | None = None
 
 
 class SettledCriterion:
