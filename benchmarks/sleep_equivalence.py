@@ -129,19 +129,26 @@ def profile_permutation_p(off: list, on: list) -> tuple[float, float]:
     return observed, sum(x >= observed - 1e-12 for x in d) / len(d)
 
 
+def _finite(x) -> bool:
+    return x is not None and math.isfinite(x)
+
+
 def compare(off: list, on: list) -> dict:
     from scipy import stats
 
-    a_off = [r["angle_deg"] for r in off]
-    a_on = [r["angle_deg"] for r in on]
+    # a heap the Gaussian method refuses has no angle (NaN): counted, left out of the tests
+    a_off = [r["angle_deg"] for r in off if _finite(r["angle_deg"])]
+    a_on = [r["angle_deg"] for r in on if _finite(r["angle_deg"])]
     m_off, se_off = _mean_se(a_off)
     m_on, se_on = _mean_se(a_on)
     se = math.hypot(se_off, se_on)
     f = statistics.variance(a_on) / statistics.variance(a_off)
     p_f = float(stats.f.cdf(f, len(a_on) - 1, len(a_off) - 1))
     welch = float(stats.ttest_ind(a_on, a_off, equal_var=False).pvalue)
-    rms, p_prof = profile_permutation_p([r["profile"] for r in off], [r["profile"] for r in on])
-    return {"n_off": len(off), "n_on": len(on), "mean_off": m_off, "se_off": se_off,
+    rms, p_prof = profile_permutation_p([r["profile"] for r in off if r["profile"]],
+                                        [r["profile"] for r in on if r["profile"]])
+    return {"n_off": len(off), "n_on": len(on), "refused_off": len(off) - len(a_off),
+            "refused_on": len(on) - len(a_on), "mean_off": m_off, "se_off": se_off,
             "mean_on": m_on, "se_on": se_on, "diff": m_on - m_off, "se_diff": se,
             "within_se": abs(m_on - m_off) <= se, "welch_p": welch,
             "sd_off": statistics.stdev(a_off), "sd_on": statistics.stdev(a_on),
@@ -168,7 +175,9 @@ def table(args) -> str:
             continue
         c = compare(a["off"], a["on"])
         lines.append(
-            f"| {args.preset} | {material} | {c['n_off']} / {c['n_on']} | "
+            f"| {args.preset} | {material} | {c['n_off']} / {c['n_on']}"
+            + (f" ({c['refused_off']} / {c['refused_on']} refused by the Gaussian method)"
+               if c['refused_off'] or c['refused_on'] else "") + " | "
             f"{c['mean_off']:.2f} ± {c['se_off']:.2f} | {c['mean_on']:.2f} ± {c['se_on']:.2f} | "
             f"{c['diff']:+.2f} ({c['se_diff']:.2f}) | {'yes' if c['within_se'] else 'no'} | "
             f"{c['welch_p']:.2f} | {c['sd_off']:.2f} / {c['sd_on']:.2f} | {c['f_p']:.2f} "

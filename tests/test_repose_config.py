@@ -135,3 +135,19 @@ def test_relative_stl_path_is_relative_to_the_file(tmp_path):
     cfg = load_repose_config(cfg_file)
     assert cfg.disc.stl == str((tmp_path / "sub" / "disc.stl").resolve())
     assert cfg.funnel.stl is None
+
+
+def test_sleep_is_off_by_default_and_its_rule_comes_from_run():
+    from demcal.dem.sleep import SleepRule
+    from demcal.scenes.instrument.engine import sleep_rule
+
+    assert sleep_rule(build_config(preset="paper").run) is None
+    cfg = build_config(preset="quick", sets=["run.sleep=true", "run.sleep_speed=0.002",
+                                              "run.wake_speed=0.005",
+                                              "run.sleep_hold_time=0.01"])
+    assert sleep_rule(cfg.run) == SleepRule(speed=0.002, hold_time=0.01, wake_speed=0.005)
+
+
+def test_a_wake_speed_below_the_sleep_speed_is_a_clear_error():
+    with pytest.raises(InputError, match="wake_speed"):
+        build_config(preset="quick", sets=["run.sleep=true", "run.wake_speed=0.0005"])
