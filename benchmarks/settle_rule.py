@@ -86,7 +86,8 @@ def summary(runs: Path) -> dict:
         m["n_inserted"] = [r["n_inserted"] for r in runs_]
         holds = {}
         for h in HOLDS:
-            probes = [next((p for p in r.get("settle_probes", []) if p["hold_s"] == h), None)
+            probes = [next((p for p in r.get("settle_probes", [])
+                            if p["hold_s"] == h and p.get("scope", "all") == "all"), None)
                       for r in runs_]
             if any(p is None for p in probes):
                 continue

@@ -51,7 +51,10 @@ def run_config(preset: str, material: dict[str, float], seed: int, sleep: bool):
     from demcal.config.repose import build_config
 
     sets = [f"{k}={v!r}" for k, v in material.items()]
-    sets += [f"particles.seed={seed}", f"run.sleep={'true' if sleep else 'false'}"]
+    # the settle probes change nothing in the run (a probe is a copy of the state); they
+    # give the settle rule on the spheres above the disc ("base" scope) on the same pours
+    sets += [f"particles.seed={seed}", f"run.sleep={'true' if sleep else 'false'}",
+             "run.settle_probes=[0.02, 0.05, 0.1]"]
     cfg = build_config(read_toml(ROOT / f"examples/repose_{preset}.toml"), sets=sets)
     return cfg.model_copy(update={"run": cfg.run.model_copy(update={"output_every": None})})
 

@@ -153,13 +153,21 @@ def test_settle_probe_is_the_settle_stop_bit_for_bit():
     on = simulate_pour(build_config(preset="quick", sets=base + [
         "run.stop_when_settled=false", "run.settle_probes=[0.03, 0.01]"]))
     assert on.stopped_because == "t_end"
-    assert [s.hold_s for s in on.settle_probes] == [0.01, 0.03]
-    short, same = on.settle_probes
+    by_scope = {sc: [s for s in on.settle_probes if s.scope == sc] for sc in ("all", "base")}
+    assert [s.hold_s for s in by_scope["all"]] == [0.01, 0.03]
+    assert [s.hold_s for s in by_scope["base"]] == [0.01, 0.03]
+    short, same = by_scope["all"]
     assert same.steps == stop.steps and same.time_s == stop.simulated_time_s
     assert same.settled_since_s == stop.settled_since
     np.testing.assert_array_equal(same.position, stop.position)
     np.testing.assert_array_equal(same.radius, stop.radius)
     assert short.time_s < same.time_s and short.particle_steps < same.particle_steps
+    # the rule on the spheres above the disc only: its probe is its stop, bit for bit,
+    # and it never stops later than the rule on all spheres
+    stop_base = simulate_pour(build_config(preset="quick", sets=base + ["run.settle_scope=base"]))
+    probe_base = by_scope["base"][1]
+    assert probe_base.steps == stop_base.steps <= stop.steps
+    np.testing.assert_array_equal(probe_base.position, stop_base.position)
     with pytest.raises(InputError, match="settle_probes"):
         build_config(preset="quick", sets=["run.settle_probes=[-0.1]"])
 
@@ -179,7 +187,7 @@ def test_settle_probes_in_result_json(tmp_path):
     res = run_repose(cfg, tmp_path)
     rec = json.loads((tmp_path / "result.json").read_text())
     assert rec["dt_rayleigh_fraction"] == cfg.run.dt_rayleigh_fraction
-    short, same = rec["settle_probes"]
+    short, same = [p for p in rec["settle_probes"] if p["scope"] == "all"]
     assert same["hold_s"] == 0.03 and same["time_s"] == rec["simulated_time_s"]
     assert same["steps"] == rec["steps"] and same["n_heap"] == rec["n_heap"]
     assert same["height_diameter_deg"] == res.height_diameter_deg

@@ -129,7 +129,13 @@ class RunConfig(RunSettings):
     hold would have measured, while it goes on (to ``t_end`` with ``stop_when_settled =
     false``, or to its own longer hold). A stop only breaks the loop, so the probe's heap is
     the one a run stopped there gets, bit for bit; one run thus compares the stop rules
-    (``settle_probes`` in result.json; docs/repose.md, "When to stop").
+    (``settle_probes`` in result.json; docs/repose.md, "When to stop"). The probes are
+    taken for both ``settle_scope`` choices, whichever stops the run.
+
+    ``settle_scope``: whose kinetic energy the settle rule watches: ``"all"`` the spheres in
+    the run, ``"base"`` those whose centre lies above the disc's top face (z = 0), so that
+    the few spheres that rolled off the heap and fall past the rim to the drop-out depth
+    (or hang under the disc's edge) no longer hold the stop back.
     """
 
     # the study's test: 3 s simulated, a trajectory frame every 50 ms
@@ -138,6 +144,7 @@ class RunConfig(RunSettings):
     stop_when_settled: bool = True
     output_every: float | None = Field(default=0.05, gt=0)
     settle_probes: list[float] = Field(default_factory=list, max_length=16)
+    settle_scope: Literal["all", "base"] = "all"
 
     @field_validator("settle_probes")
     @classmethod

@@ -286,9 +286,12 @@ class SimulationState:
             "woke": c["woke"],
         }
 
-    def kinetic_energy(self) -> float:
-        """Translational + rotational kinetic energy of the active particles, J."""
+    def kinetic_energy(self, z_min: float | None = None) -> float:
+        """Translational + rotational kinetic energy of the active particles, J; with
+        ``z_min`` (m) of those whose centre lies at or above z = ``z_min`` only."""
         a = self._active
+        if z_min is not None:
+            a = a & (self._x[:, 2] >= z_min)
         return float(0.5 * np.sum(self._mass[a] * np.sum(self._v[a] ** 2, axis=1))
                      + 0.5 * np.sum(self._inertia[a] * np.sum(self._w[a] ** 2, axis=1)))
 

@@ -84,7 +84,7 @@ def probe_records(cfg: ReposeConfig, pour: Pour, final_profile: dict | None) -> 
                    if prof is not None and final_profile is not None else None)
         except ValueError:
             rms = None
-        out.append({"hold_s": snap.hold_s, "time_s": snap.time_s,
+        out.append({"hold_s": snap.hold_s, "scope": snap.scope, "time_s": snap.time_s,
                     "settled_since_s": snap.settled_since_s, "steps": snap.steps,
                     "particle_steps": snap.particle_steps,
                     "engine_wall_time_s": snap.engine_wall_time_s, "n_heap": int(on_disc.sum()),

@@ -181,8 +181,14 @@ def simulate_pour(cfg: ReposeConfig, out_dir=None, progress: bool = False) -> Po
     feeding = feed_steps is not None and not feeder.done
     feed_stop: tuple[float, str] | None = None
 
-    crit = SettledCriterion(rc.settled_kinetic_energy, rc.settled_hold_time)
+    floor = {"all": None, "base": 0.0}            # the disc's top face is z = 0
+    crit = SettledCriterion(rc.settled_kinetic_energy, rc.settled_hold_time,
+                            z_floor=floor[rc.settle_scope])
     probes = SettleProbes(rc.settle_probes)
+    # with probes, the other scope's rule is watched too (it stops nothing)
+    shadow = (SettledCriterion(rc.settled_kinetic_energy, rc.settled_hold_time,
+                               z_floor=floor["base" if rc.settle_scope == "all" else "all"])
+              if rc.settle_probes else None)
     stopped = "t_end"
     quiet = False        # the settling criterion held at the last check
     with RunLoop(sim, cfg, dt, n_all=n_all, gid=feeder.gid, radii=radii, out_dir=out_dir,
@@ -201,6 +207,9 @@ def simulate_pour(cfg: ReposeConfig, out_dir=None, progress: bool = False) -> Po
             elif not feeding and loop.is_check(step):
                 quiet = crit(sim)
                 probes(crit, sim, loop)
+                if shadow is not None:
+                    shadow(sim)
+                    probes(shadow, sim, loop)
                 if quiet and rc.stop_when_settled:
                     stopped = "settled"
                     loop.last_frame()

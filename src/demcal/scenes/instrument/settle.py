@@ -51,17 +51,28 @@ class SettledCriterion:
 
     The clock of the quiet interval starts at the first check below the threshold and
     restarts whenever a check is above it; ``settled_since`` keeps its start.
+
+    ``z_floor`` (m): count only the spheres whose centre lies at or above it (the base's
+    top face, z = 0: spheres that fell past the rim, on their way to the drop-out depth
+    or hanging under the edge, no longer hold the heap's stop back); None: all spheres.
+    ``scope`` names the choice ("all" or "base") in the records.
     """
 
-    def __init__(self, threshold: float, hold_time: float):
+    def __init__(self, threshold: float, hold_time: float, z_floor: float | None = None):
         self.threshold = threshold
         self.hold_time = hold_time
+        self.z_floor = z_floor
+        self.scope = "all" if z_floor is None else "base"
         self.settled_since: float | None = None
         self.history: list[tuple[float, float]] = []  # (t, mean kinetic energy per particle)
 
     def __call__(self, sim) -> bool:
-        n = max(int(sim.n_particles), 1)
-        ke = float(sim.kinetic_energy()) / n
+        if self.z_floor is None:
+            n = max(int(sim.n_particles), 1)
+            ke = float(sim.kinetic_energy()) / n
+        else:
+            n = max(int(np.count_nonzero(sim.positions[:, 2] >= self.z_floor)), 1)
+            ke = float(sim.kinetic_energy(z_min=self.z_floor)) / n
         t = float(sim.time)
         self.history.append((t, ke))
         if ke >= self.threshold or not math.isfinite(ke):
@@ -77,6 +88,7 @@ class SettleSnapshot:
     """The bed as a settle stop with hold ``hold_s`` would have left it (one settle probe)."""
 
     hold_s: float                 # the probe's hold time, s
+    scope: str                    # the criterion's spheres: "all", or "base" (above z = 0)
     time_s: float                 # when the stop would have come, s
     settled_since_s: float        # start of the quiet interval it would have ended, s
     position: np.ndarray          # (M, 3) the spheres then, m
@@ -98,19 +110,21 @@ class SettleProbes:
     def __init__(self, holds):
         self.holds = sorted(float(h) for h in holds)
         self.snapshots: list[SettleSnapshot] = []
+        self._done: dict[str, int] = {}       # probes fired, per criterion scope
 
     def __call__(self, crit: "SettledCriterion", sim, loop: "RunLoop") -> None:
         if crit.settled_since is None:
             return
         t = float(sim.time)
-        while len(self.snapshots) < len(self.holds):
-            hold = self.holds[len(self.snapshots)]
+        while self._done.get(crit.scope, 0) < len(self.holds):
+            hold = self.holds[self._done.get(crit.scope, 0)]
             if t - crit.settled_since < hold - 1e-12:
                 return
             self.snapshots.append(SettleSnapshot(
-                hold_s=hold, time_s=t, settled_since_s=float(crit.settled_since),
+                hold_s=hold, scope=crit.scope, time_s=t, settled_since_s=float(crit.settled_since),
                 position=sim.positions.copy(), radius=sim.radii.copy(), steps=int(sim.step_count),
                 particle_steps=int(loop.particle_steps), engine_wall_time_s=float(loop.engine_wall)))
+            self._done[crit.scope] = self._done.get(crit.scope, 0) + 1
 
 
 class Feeder:
