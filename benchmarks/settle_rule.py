@@ -9,6 +9,7 @@ hold and the 3 s heap, and what stopping there saves (particle-steps, engine tim
 
     NUMBA_NUM_THREADS=1 nice python benchmarks/settle_rule.py run --material preset --seeds 1 2 3
     python benchmarks/settle_rule.py table          # markdown (docs/repose.md, RESULTS.md)
+    python benchmarks/settle_rule.py scope --runs runs/sleep/paper --seed-sd preset=0.78
 
 Materials: ``preset`` (the preset's own) and the study campaign's answers ``study36`` and
 ``study43`` (docs/campaigns/study/calibration.json). The run folders go to
@@ -131,6 +132,45 @@ def table(runs: Path) -> str:
     return "\n".join(lines)
 
 
+def _stop_times(rec: dict, probe: dict) -> str:
+    return f"{probe['time_s']:.2f}/{rec['simulated_time_s']:.2f}"
+
+
+def scope_table(runs: Path, seed_sd: dict[str, float]) -> str:
+    """The settle rule on the spheres above the disc (``run.settle_scope = "base"``) against
+    the run's own stop (the rule on all spheres, 0.1 s hold: the 3 s heap to 0.001°, above),
+    from runs that stop once settled with probes (``sleep_equivalence.py``'s run folders,
+    ``<material>_<off|on>_s<seed>``). ``seed_sd``: each material's seed-to-seed sd (°) of
+    the settle stop's angle; a hold is accepted when every run's |probe − stop| is within
+    a quarter of it."""
+    rows: dict[tuple, list] = {}
+    for path in sorted(runs.glob("*_s*/result.json")):
+        rec = json.loads(path.read_text())
+        mat, arm = path.parent.name.rsplit("_s", 1)[0].rsplit("_", 1)
+        for p in rec.get("settle_probes", []):
+            if p.get("scope") != "base":
+                continue
+            rows.setdefault((mat, arm, p["hold_s"]), []).append((rec, p))
+    lines = ["| material | sleep | hold s | runs (seeds) | stop at s, base / all (each) | "
+             "base − all, Gaussian ° (each) | H/D ° (each) | profile RMS mm (max) | "
+             "particle-steps of the all-spheres stop | accepted (≤ sd/4) |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for (mat, arm, hold), rr in sorted(rows.items()):
+        d = [p["angle_deg"] - r["aor"]["angle_deg"] for r, p in rr]
+        dh = [p["height_diameter_deg"] - r["height_diameter_deg"] for r, p in rr]
+        rms = [p["profile_rms_mm"] for _, p in rr if p["profile_rms_mm"] is not None]
+        frac = statistics.fmean(p["particle_steps"] / r["particle_steps"] for r, p in rr)
+        sd = seed_sd.get(mat, math.nan)
+        ok = all(math.isfinite(x) and abs(x) <= sd / 4 for x in d)
+        lines.append(
+            f"| {mat} | {arm} | {hold:g} | {len(rr)} ({', '.join(str(r['seed']) for r, _ in rr)}) | "
+            f"{', '.join(_stop_times(r, p) for r, p in rr)} | "
+            f"{', '.join(_fmt(x, '+.3f') for x in d)} | {', '.join(_fmt(x, '+.3f') for x in dh)} | "
+            f"{_fmt(max(rms, default=None), '.3f')} | {frac * 100:.1f} % | "
+            f"{'yes' if ok else 'no'} (sd {sd:.2f}) |")
+    return "\n".join(lines)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -139,11 +179,18 @@ def main(argv=None) -> int:
     r.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3])
     t = sub.add_parser("table", help="the markdown table of the runs")
     t.add_argument("--json", type=Path, help="also write the summary as JSON")
-    for p in (r, t):
+    sc = sub.add_parser("scope", help="the rule on the spheres above the disc, against the "
+                                      "run's own stop (runs of sleep_equivalence.py)")
+    sc.add_argument("--seed-sd", nargs="+", default=[],
+                    help="material=sd (°), the settle stop's seed-to-seed sd")
+    for p in (r, t, sc):
         p.add_argument("--runs", type=Path, default=ROOT / "runs/settle_rule")
     args = ap.parse_args(argv)
     if args.cmd == "run":
         run(args)
+    elif args.cmd == "scope":
+        print(scope_table(args.runs, {k: float(v) for k, v in
+                                      (x.split("=") for x in args.seed_sd)}))
     else:
         print(table(args.runs))
         if args.json:
