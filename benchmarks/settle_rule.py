@@ -137,8 +137,9 @@ def _stop_times(rec: dict, probe: dict) -> str:
 
 
 def scope_table(runs: Path, seed_sd: dict[str, float]) -> str:
-    """The settle rule on the spheres above the disc (``run.settle_scope = "base"``) against
-    the run's own stop (the rule on all spheres, 0.1 s hold: the 3 s heap to 0.001°, above),
+    """The settle probes (each hold, the rule on all spheres and on the spheres above the
+    disc, ``run.settle_scope = "base"``) against the run's own stop (the rule on all
+    spheres, 0.1 s hold: the 3 s heap to 0.001°, above),
     from runs that stop once settled with probes (``sleep_equivalence.py``'s run folders,
     ``<material>_<off|on>_s<seed>``). ``seed_sd``: each material's seed-to-seed sd (°) of
     the settle stop's angle; a hold is accepted when every run's |probe − stop| is within
@@ -148,14 +149,13 @@ def scope_table(runs: Path, seed_sd: dict[str, float]) -> str:
         rec = json.loads(path.read_text())
         mat, arm = path.parent.name.rsplit("_s", 1)[0].rsplit("_", 1)
         for p in rec.get("settle_probes", []):
-            if p.get("scope") != "base":
-                continue
-            rows.setdefault((mat, arm, p["hold_s"]), []).append((rec, p))
-    lines = ["| material | sleep | hold s | runs (seeds) | stop at s, base / all (each) | "
-             "base − all, Gaussian ° (each) | H/D ° (each) | profile RMS mm (max) | "
-             "particle-steps of the all-spheres stop | accepted (≤ sd/4) |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
-    for (mat, arm, hold), rr in sorted(rows.items()):
+            if "scope" in p:
+                rows.setdefault((mat, arm, p["hold_s"], p["scope"]), []).append((rec, p))
+    lines = ["| material | sleep | hold s | spheres watched | runs (seeds) | stop at s, probe / "
+             "run (each) | probe − run, Gaussian ° (each) | H/D ° (each) | profile RMS mm (max) "
+             "| particle-steps of the run's stop | accepted (≤ sd/4) |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for (mat, arm, hold, scope), rr in sorted(rows.items()):
         d = [p["angle_deg"] - r["aor"]["angle_deg"] for r, p in rr]
         dh = [p["height_diameter_deg"] - r["height_diameter_deg"] for r, p in rr]
         rms = [p["profile_rms_mm"] for _, p in rr if p["profile_rms_mm"] is not None]
@@ -163,7 +163,8 @@ def scope_table(runs: Path, seed_sd: dict[str, float]) -> str:
         sd = seed_sd.get(mat, math.nan)
         ok = all(math.isfinite(x) and abs(x) <= sd / 4 for x in d)
         lines.append(
-            f"| {mat} | {arm} | {hold:g} | {len(rr)} ({', '.join(str(r['seed']) for r, _ in rr)}) | "
+            f"| {mat} | {arm} | {hold:g} | {scope} | "
+            f"{len(rr)} ({', '.join(str(r['seed']) for r, _ in rr)}) | "
             f"{', '.join(_stop_times(r, p) for r, p in rr)} | "
             f"{', '.join(_fmt(x, '+.3f') for x in d)} | {', '.join(_fmt(x, '+.3f') for x in dh)} | "
             f"{_fmt(max(rms, default=None), '.3f')} | {frac * 100:.1f} % | "

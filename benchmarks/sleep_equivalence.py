@@ -93,7 +93,7 @@ def _row_from_probe(rec: dict) -> dict:
     return {"seed": rec["seed"], "angle_deg": p["angle_deg"], "r_squared": p["r_squared"],
             "hd_deg": p["height_diameter_deg"], "profile": rec.get("profile"),
             "engine_s": p["engine_wall_time_s"], "particle_steps": p["particle_steps"],
-            "time_s": p["time_s"], "saved": 0.0}
+            "time_s": p["time_s"], "saved": 0.0, "from_probe": True}
 
 
 def arms(runs: Path, preset: str, material: str, off_from: Path | None) -> dict[str, list]:
@@ -160,15 +160,24 @@ def compare(off: list, on: list) -> dict:
             "saved": statistics.fmean(r["saved"] for r in on),
             "steps_ratio": (statistics.fmean(r["particle_steps"] for r in on)
                             / statistics.fmean(r["particle_steps"] for r in off)),
-            "engine_ratio": (statistics.fmean(r["engine_s"] for r in on)
-                             / statistics.fmean(r["engine_s"] for r in off))}
+            "engine_ratio": _paired_engine_ratio(off, on)}
+
+
+def _paired_engine_ratio(off: list, on: list) -> float:
+    """Mean engine time with sleep over without, on the seeds whose two arms were both run
+    by this script (a probe's engine time comes from a 3 s run under other load)."""
+    by_seed = {r["seed"]: r for r in off if not r.get("from_probe")}
+    pairs = [(by_seed[r["seed"]]["engine_s"], r["engine_s"]) for r in on if r["seed"] in by_seed]
+    if not pairs:
+        return math.nan
+    return statistics.fmean(b for _, b in pairs) / statistics.fmean(a for a, _ in pairs)
 
 
 def table(args) -> str:
     lines = ["| preset | material | seeds off / on | angle off ° (mean ± SE) | angle on ° | "
              "on − off ° (combined SE) | within SE | Welch p | sd off / on ° | F test p "
              "(sd on smaller) | mean-profile RMS mm (permutation p) | particle-steps asleep | "
-             "engine time on / off |",
+             "engine time on / off (seeds run here) |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for material in args.materials:
         a = arms(args.runs, args.preset, material, args.off_from)

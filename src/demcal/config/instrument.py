@@ -99,7 +99,9 @@ class RunSettings(StrictModel):
     output_every: float | None = Field(default=None, gt=0)
     rolling_model: Literal["A", "C"] = "A"
     #: sleeping spheres (demcal.dem.sleep; docs/engine.md, "Sleeping spheres"): off by
-    #: default, because it has not been shown heap-for-heap equivalent at the paper scale
+    #: default, on in the funnel's paper preset, where it was shown heap-for-heap equivalent
+    #: (6 seeds at two materials); the cylinder, the drum and the smaller presets were not
+    #: tested so (at the quick scale it passed too, but saves 12 % of a run)
     sleep: bool = False
     sleep_speed: float = Field(default=1e-3, gt=0)
     sleep_hold_time: float = Field(default=0.02, gt=0)
