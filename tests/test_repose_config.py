@@ -137,15 +137,14 @@ def test_relative_stl_path_is_relative_to_the_file(tmp_path):
     assert cfg.funnel.stl is None
 
 
-def test_sleep_is_on_in_the_paper_preset_only_and_its_rule_comes_from_run():
+def test_sleep_is_off_in_every_preset_and_its_rule_comes_from_run():
     from demcal.dem.sleep import SleepRule
     from demcal.scenes.instrument.engine import sleep_rule
 
-    assert sleep_rule(build_config(preset="quick").run) is None
-    assert sleep_rule(build_config(preset="mid").run) is None
-    assert sleep_rule(build_config(preset="paper").run) == SleepRule()
+    for preset in ("quick", "mid", "paper"):
+        assert sleep_rule(build_config(preset=preset).run) is None
     assert build_config(preset="paper").run.settled_hold_time == 0.02
-    assert sleep_rule(build_config(preset="paper", sets=["run.sleep=false"]).run) is None
+    assert sleep_rule(build_config(preset="paper", sets=["run.sleep=true"]).run) == SleepRule()
     cfg = build_config(preset="quick", sets=["run.sleep=true", "run.sleep_speed=0.002",
                                               "run.wake_speed=0.005",
                                               "run.sleep_hold_time=0.01"])

@@ -98,10 +98,9 @@ class RunSettings(StrictModel):
     check_every: float = Field(default=0.01, gt=0)
     output_every: float | None = Field(default=None, gt=0)
     rolling_model: Literal["A", "C"] = "A"
-    #: sleeping spheres (demcal.dem.sleep; docs/engine.md, "Sleeping spheres"): off by
-    #: default, on in the funnel's paper preset, where it was shown heap-for-heap equivalent
-    #: (6 seeds at two materials); the cylinder, the drum and the smaller presets were not
-    #: tested so (at the quick scale it passed too, but saves 12 % of a run)
+    #: sleeping spheres (demcal.dem.sleep; docs/engine.md, "Sleeping spheres"): off in
+    #: every preset; heap for heap the same over 6 seeds at two materials (quick and paper
+    #: scale), but at the 43° answer one paper pour fed 15 % more spheres with it
     sleep: bool = False
     sleep_speed: float = Field(default=1e-3, gt=0)
     sleep_hold_time: float = Field(default=0.02, gt=0)

@@ -195,12 +195,12 @@ PRESETS: dict[str, dict] = {
     # heap grew past its Gaussian shape into a dome convex down to its foot, which the Gaussian
     # method refuses; the trajectory's frames show a Gaussian heap while ~22 000 spheres lay on
     # the disc, which the 15 % rule stops at. docs/repose.md, "The paper preset".
-    # Quiet for 0.02 s (not 0.1) and sleeping spheres: the 0.02 s stop measured the 0.1 s
-    # stop's heap to 0.009° on 13 pours at three materials, and sleeping gave the same heaps
-    # (angle, seed sd, mean profile) over 6 seeds at two (issue 34; docs/engine.md, "Sleeping
-    # spheres").
+    # Quiet for 0.02 s (not 0.1): the 0.02 s stop measured the 0.1 s stop's heap to 0.009°
+    # on 13 pours at three materials (issue 34; docs/repose.md, "When to stop"). Sleeping
+    # spheres stay off: the same heaps over 6 seeds at two materials, but at the 43° answer
+    # sleepers at the heap's foot held the rim rule off for 15 % more spheres (docs/engine.md).
     "paper": {"particles": {"feed_rate": 30000.0, "stop_feed": "rim", "rim_fraction": 0.15},
-              "run": {"output_every": 0.25, "settled_hold_time": 0.02, "sleep": True}},
+              "run": {"output_every": 0.25, "settled_hold_time": 0.02}},
     # Between the two (issue 22's scale ladder, docs/fidelity.md): the paper preset's shape at
     # 40 % of its size: a 60 mm disc, a 24 mm outlet 60 mm above it, spheres fed at 8000 /s
     # until spheres at rest line 15 % of the rim (at most 3000), stopped once settled.
