@@ -182,7 +182,7 @@ class Stepping:
         return tuple(stats)
 
     def _sleep_check_due(self, step: int) -> bool:
-        """Is the falling-asleep check made after step number ``step`` (0 when off)?"""
+        """Is the falling-asleep check made after step number ``step``? (Never when off.)"""
         return self.sleep is not None and step % self.sleep.steps(self.dt)[1] == 0
 
     def _fall_asleep(self) -> None:
