@@ -17,7 +17,7 @@ Issue 34 asked that all of a sleeper's contacts be with sleepers or static walls
 connected heap that rule lets nothing sleep while any one sphere in it moves: striking off
 the spheres beside an awake one makes them awake ones in turn, and the cascade runs
 through the whole heap (a settled 60-sphere pile, every sphere slower than 0.11 mm/s after
-0.25 s: not one asleep, held awake by a few spheres spinning on the floor). A quiet
+0.25 s: not one asleep, held awake by a few spheres spinning on the floor beside it). A quiet
 neighbour is harmless here, because only a neighbour faster than the wake speed wakes a
 sleeper.
 
