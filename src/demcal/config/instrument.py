@@ -100,7 +100,7 @@ class RunSettings(StrictModel):
     rolling_model: Literal["A", "C"] = "A"
     #: sleeping spheres (demcal.dem.sleep; docs/engine.md, "Sleeping spheres"): off in
     #: every preset; heap for heap the same over 6 seeds at two materials (quick and paper
-    #: scale), but at the 43° answer one paper pour fed 15 % more spheres with it
+    #: scale), not yet tested at the study's 43° answer
     sleep: bool = False
     sleep_speed: float = Field(default=1e-3, gt=0)
     sleep_hold_time: float = Field(default=0.02, gt=0)

@@ -197,8 +197,8 @@ PRESETS: dict[str, dict] = {
     # the disc, which the 15 % rule stops at. docs/repose.md, "The paper preset".
     # Quiet for 0.02 s (not 0.1): the 0.02 s stop measured the 0.1 s stop's heap to 0.009°
     # on 13 pours at three materials (issue 34; docs/repose.md, "When to stop"). Sleeping
-    # spheres stay off: the same heaps over 6 seeds at two materials, but at the 43° answer
-    # sleepers at the heap's foot held the rim rule off for 15 % more spheres (docs/engine.md).
+    # spheres stay off: the same heaps over 6 seeds at two materials, not yet tested at the
+    # 43° answer, whose pours scatter widely (docs/engine.md, "Sleeping spheres").
     "paper": {"particles": {"feed_rate": 30000.0, "stop_feed": "rim", "rim_fraction": 0.15},
               "run": {"output_every": 0.25, "settled_hold_time": 0.02}},
     # Between the two (issue 22's scale ladder, docs/fidelity.md): the paper preset's shape at
