@@ -42,7 +42,7 @@ from demcal.dem.submodels.dispatch import (
     rolling_needs_inertia, rolling_torque, tangential_force,
 )
 from demcal.dem.sleep import _moving, _wall_moving
-from demcal.dem.walls import TRIANGLE, wall_distance
+from demcal.dem.walls import TRIANGLE, wall_distance, wall_in_range
 
 #: Floating-point freedoms granted to the pair loop (a few per cent faster): reassociation,
 #: contraction into FMA, reciprocals, faster math functions; not "no NaN / no inf". Not
@@ -252,15 +252,6 @@ def _wall_reach(models, ri, table, mi, me):
     return pre, normal_reach(models[0], table, mi, me, ri, pre)
 
 
-@numba.njit(cache=True, inline="always")
-def _wall_in_range(reach, ri, dist):
-    """Could a wall element at ``dist`` exert a force (δ ≥ -reach; δ > 0 without reach)?"""
-    delta = ri - dist
-    if reach <= 0.0:
-        return delta > 0.0
-    return delta >= -reach
-
-
 @numba.njit(cache=True, parallel=True, error_model="numpy")
 def wall_prepare(w_start, w_elem, w_mat, radius, mat, table, models, w_pre):
     """Per wall candidate, at rebuilds: the normal model's constant and its reach (m), with
@@ -314,7 +305,7 @@ def _redundant_triangle_contact(q, i, x, ri, w_start, w_elem, w_kind, w_params, 
         if w_kind[e2] != TRIANGLE or w_wall[e2] != w_wall[e]:
             continue
         d2, n2x, n2y, n2z = wall_distance(w_kind[e2], w_params[e2], x[i, 0], x[i, 1], x[i, 2])
-        if not _wall_in_range(w_pre[q2, 1], ri, d2):
+        if not wall_in_range(w_pre[q2, 1], ri, d2):
             continue
         face2 = _is_face_contact(w_params[e2], n2x, n2y, n2z)
         if not face and face2:
@@ -392,7 +383,7 @@ def wall_forces(x, v, w, radius, mass, inertia, mat, active, table, acc_pair, w_
             delta = ri - dist
             touch = False
             pre = w_pre[q, 0]
-            in_range = _wall_in_range(w_pre[q, 1], ri, dist)
+            in_range = wall_in_range(w_pre[q, 1], ri, dist)
             if in_range and w_kind[e] == TRIANGLE:
                 in_range = not _redundant_triangle_contact(
                     q, i, x, ri, w_start, w_elem, w_kind, w_params, w_wall, w_pre,

@@ -52,7 +52,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from demcal.dem.walls import wall_distance
+from demcal.dem.walls import wall_distance, wall_in_range
 from demcal.errors import InputError
 
 
@@ -156,9 +156,7 @@ def fall_asleep(x, v, w, acc, alpha, radius, active, fixed, asleep, quiet, hold_
         for q in range(w_start[i], w_start[i + 1]):
             e = w_elem[q]
             dist, _, _, _ = wall_distance(w_kind[e], w_params[e], x[i, 0], x[i, 1], x[i, 2])
-            reach = w_pre[q, 1]
-            delta = radius[i] - dist
-            if (delta >= -reach) if reach > 0.0 else (delta > 0.0):
+            if wall_in_range(w_pre[q, 1], radius[i], dist):
                 if _wall_moving(w_motion, e):
                     cand[i] = 0
                     break

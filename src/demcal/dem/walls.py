@@ -623,6 +623,16 @@ def _triangle_distance(p, px, py, pz):
     return 0.0, fx / s, fy / s, fz / s
 
 
+@numba.njit(cache=True, inline="always")
+def wall_in_range(reach, ri, dist):
+    """Could a wall element at ``dist`` (m, :func:`wall_distance`) exert a force on a sphere
+    of radius ``ri``: δ = ri − dist ≥ −reach, or δ > 0 for a law without reach (m)?"""
+    delta = ri - dist
+    if reach <= 0.0:
+        return delta > 0.0
+    return delta >= -reach
+
+
 @numba.njit(cache=True)
 def wall_distance(kind, params, px, py, pz):
     """Distance from the point (px, py, pz) to a wall element and the contact normal.
